@@ -65,9 +65,9 @@ def campaign_summary(name: str, store: str | None, out: Path, quick: bool,
     ``name`` runs into ``out/<name>.sqlite`` (with ``quick_overrides`` in
     ``--quick`` mode, into ``out/<name>_quick.sqlite``); re-running resumes.
     """
-    from aoi_des.campaign import load_campaign
-    from aoi_des.runner import campaign_summary as summary
-    from aoi_des.runner import run_campaign
+    from aoi_des.experiments.campaign import load_campaign
+    from aoi_des.experiments.runner import campaign_summary as summary
+    from aoi_des.experiments.runner import run_campaign
 
     if store is not None and Path(store).exists():
         return summary(store)

@@ -25,15 +25,15 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .cycle import average_gain, optimal_flight_time, optimize_cycle
-from .errors import AoiDesError, InfeasibleError, ScenarioError
-from .io import bundled_names, load_scenario
-from .link import LinkBudget, link_budget
-from .montecarlo import SimulationResult, simulate
-from .plan import Cycle, Plan
-from .planner import POLICIES, expected_aoi_path, expected_total_aoi, plan
-from .scenario import Scenario
-from .sensing import attempts_needed, update_success_probability
+from aoi_des.planning.cycle import average_gain, optimal_flight_time, optimize_cycle
+from aoi_des.errors import AoiDesError, InfeasibleError, ScenarioError
+from aoi_des.config.schema import bundled_names, load_scenario
+from aoi_des.config.link import LinkBudget, link_budget
+from aoi_des.experiments.montecarlo import SimulationResult, simulate
+from aoi_des.planning.schedule import Cycle, Plan
+from aoi_des.planning.policies import POLICIES, expected_aoi_path, expected_total_aoi, plan
+from aoi_des.config.scenario import Scenario
+from aoi_des.model.sensing import attempts_needed, update_success_probability
 
 if TYPE_CHECKING:
     pass
@@ -43,11 +43,11 @@ __version__ = "0.1.0"
 # The campaign layer (SQLite store, joblib/Dask runner) is imported on first
 # use: most users of the physics and planner never need it.
 _LAZY = {
-    "load_campaign": "campaign",
-    "run_campaign": "runner",
-    "campaign_status": "runner",
-    "campaign_summary": "runner",
-    "export": "runner",
+    "load_campaign": "experiments.campaign",
+    "run_campaign": "experiments.runner",
+    "campaign_status": "experiments.runner",
+    "campaign_summary": "experiments.runner",
+    "export": "experiments.runner",
 }
 
 

@@ -15,7 +15,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from aoi_des import aoi
+from aoi_des.model import aoi
 
 # --------------------------------------------------------------------------- #
 # Independent reference: the paper's recursion eq. (10), slot by slot.

@@ -26,12 +26,13 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import aoi_des
-from aoi_des import bench, des
-from aoi_des.cli import main
-from aoi_des.cli_bench import table
-from aoi_des.io import scenario_from_dict
-from aoi_des.montecarlo import replication_streams
-from aoi_des.plan import Cycle, Plan
+from aoi_des.bench import suite as bench
+from aoi_des.engines import des
+from aoi_des.cli.main import main
+from aoi_des.cli.bench import table
+from aoi_des.config.schema import scenario_from_dict
+from aoi_des.experiments.montecarlo import replication_streams
+from aoi_des.planning.schedule import Cycle, Plan
 
 T0 = 2  # the paper scenario's attempt_slots t0
 

@@ -18,8 +18,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from aoi_des import cli
-from aoi_des.campaign import (
+from aoi_des.cli import main as cli
+from aoi_des.experiments.campaign import (
     CampaignError,
     bundled_campaigns,
     campaign_from_dict,
@@ -27,7 +27,7 @@ from aoi_des.campaign import (
     load_campaign,
 )
 from aoi_des.errors import AoiDesError, UnknownKeyError
-from aoi_des.runner import campaign_status, campaign_summary, replications_frame, run_campaign
+from aoi_des.experiments.runner import campaign_status, campaign_summary, replications_frame, run_campaign
 
 BASE: dict[str, Any] = {
     "scenario": "paper",
@@ -121,7 +121,7 @@ def test_definition_hash_ignores_name_and_description_but_not_the_seed() -> None
 
 
 def test_base_scenario_path_is_relative_to_the_campaign_file(tmp_path: Path) -> None:
-    from aoi_des.io import bundled_dir
+    from aoi_des.config.schema import bundled_dir
 
     (tmp_path / "sub").mkdir()
     (tmp_path / "sub" / "mine.toml").write_text((bundled_dir() / "paper.toml").read_text())
@@ -245,7 +245,7 @@ def test_toml_syntax_error_is_one_line(tmp_path: Path) -> None:
 # the bundled campaigns
 # ---------------------------------------------------------------------------
 def test_bundled_campaigns_are_listed_apart_from_scenarios() -> None:
-    from aoi_des.io import bundled_names
+    from aoi_des.config.schema import bundled_names
 
     assert set(bundled_campaigns()) >= {"fig1_total_time", "fig6_thresholds", "approximation",
                                         "quick_campaign"}
@@ -260,7 +260,7 @@ def test_fig1_sweeps_the_horizon_for_the_three_policies() -> None:
 
 
 def test_fig6_thresholds_are_reachable_and_log_spaced() -> None:
-    from aoi_des.link import best_snr_in_envelope
+    from aoi_des.config.link import best_snr_in_envelope
 
     c = load_campaign("fig6_thresholds")
     gammas = sorted({p.grid["radio.snr_threshold_db"] for p in c.points})

@@ -24,8 +24,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.typing import ArrayLike
 
-from aoi_des import channel as ch
-from aoi_des.channel import (
+from aoi_des.model import channel as ch
+from aoi_des.model.channel import (
     ENVIRONMENT_PRESETS,
     SPEED_OF_LIGHT_MPS,
     AlHouraniChannel,

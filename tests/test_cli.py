@@ -27,9 +27,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from aoi_des import aoi, link_budget, load_scenario
-from aoi_des.cli import build_parser, main
-from aoi_des.link import best_snr_in_envelope
+from aoi_des import link_budget, load_scenario
+
+from aoi_des.model import aoi
+from aoi_des.cli.main import build_parser, main
+from aoi_des.config.link import best_snr_in_envelope
 
 CYCLE_FIELDS = ("task", "start_slot", "sensing_start_slot", "attempts", "generation_slot",
                 "transmission_start_slot", "delivery_slot", "success_probability")
@@ -146,7 +148,7 @@ def test_scenario_show_text(capsys: pytest.CaptureFixture[str]) -> None:
 
 
 def test_scenario_validate_and_list(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
-    from aoi_des.io import bundled_dir
+    from aoi_des.config.schema import bundled_dir
 
     p = tmp_path / "mine.toml"
     p.write_text((bundled_dir() / "paper.toml").read_text())
@@ -325,7 +327,7 @@ def test_plan_unknown_policy(capsys: pytest.CaptureFixture[str]) -> None:
 # Real processes
 # --------------------------------------------------------------------------- #
 def _module_cmd(*args: str) -> list[str]:
-    return [sys.executable, "-m", "aoi_des.cli", *args]
+    return [sys.executable, "-m", "aoi_des", *args]
 
 
 def test_subprocess_success_and_json() -> None:
@@ -337,7 +339,7 @@ def test_subprocess_success_and_json() -> None:
 
 
 def test_subprocess_bad_file_exit_2_one_line_no_traceback(tmp_path: Path) -> None:
-    from aoi_des.io import bundled_dir
+    from aoi_des.config.schema import bundled_dir
 
     p = tmp_path / "bad.toml"
     p.write_text((bundled_dir() / "paper.toml").read_text().replace("p_th = 0.99", "p_th = 1.5"))

@@ -44,11 +44,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from aoi_des import Scenario
-from aoi_des import cycle as cy
-from aoi_des import geometry as geo
-from aoi_des.link import snr_db_at
-from aoi_des.plan import Cycle
-from aoi_des.sensing import attempts_needed
+from aoi_des.planning import cycle as cy
+from aoi_des.model import geometry as geo
+from aoi_des.config.link import snr_db_at
+from aoi_des.planning.schedule import Cycle
+from aoi_des.model.sensing import attempts_needed
 
 
 # --------------------------------------------------------------------------- #

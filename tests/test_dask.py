@@ -13,11 +13,13 @@ from typing import Any
 import pandas as pd
 import pytest
 
-from aoi_des import cli, runner
-from aoi_des.campaign import load_campaign
+from aoi_des.cli import main as cli
+
+from aoi_des.experiments import runner
+from aoi_des.experiments.campaign import load_campaign
 from aoi_des.errors import AoiDesError
-from aoi_des.runner import replications_frame, run_campaign
-from aoi_des.store import open_store
+from aoi_des.experiments.runner import replications_frame, run_campaign
+from aoi_des.experiments.store import open_store
 
 pytest.importorskip("dask.distributed")
 

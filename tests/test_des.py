@@ -24,11 +24,13 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import aoi_des
-from aoi_des import aoi, des, vectorized
-from aoi_des import channel as ch
-from aoi_des.io import scenario_from_dict
-from aoi_des.montecarlo import replication_streams, simulate_chunk
-from aoi_des.plan import Cycle, Plan
+from aoi_des.model import aoi
+from aoi_des.engines import des
+from aoi_des.engines import vectorized
+from aoi_des.model import channel as ch
+from aoi_des.config.schema import scenario_from_dict
+from aoi_des.experiments.montecarlo import replication_streams, simulate_chunk
+from aoi_des.planning.schedule import Cycle, Plan
 
 T0 = 2  # the paper scenario's attempt_slots t0
 

@@ -22,7 +22,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from aoi_des import geometry as geo
+from aoi_des.model import geometry as geo
 
 TOL_M = 1e-9
 

@@ -33,10 +33,11 @@ import pytest
 from scipy import stats
 
 import aoi_des
-from aoi_des import aoi, montecarlo
+from aoi_des.model import aoi
+from aoi_des.experiments import montecarlo
 from aoi_des.errors import AoiDesError
-from aoi_des.io import scenario_from_dict
-from aoi_des.montecarlo import (
+from aoi_des.config.schema import scenario_from_dict
+from aoi_des.experiments.montecarlo import (
     SimulationError,
     estimate,
     paired_difference,
@@ -45,7 +46,7 @@ from aoi_des.montecarlo import (
     simulate,
     simulate_chunk,
 )
-from aoi_des.plan import Cycle, Plan
+from aoi_des.planning.schedule import Cycle, Plan
 
 T0 = 2  # the paper scenario's attempt_slots t0
 

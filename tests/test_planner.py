@@ -27,8 +27,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from aoi_des import AoiDesError, InfeasibleError, Plan, Scenario, expected_total_aoi, plan
-from aoi_des import planner as pl
-from aoi_des.link import snr_db_at
+from aoi_des.planning import policies as pl
+from aoi_des.config.link import snr_db_at
 
 # --------------------------------------------------------------------------- #
 # Independent references
@@ -367,7 +367,7 @@ def test_unknown_cycle_method_raises_aoi_des_error(make_scenario) -> None:
 
 def test_sensing_flights_keep_the_minimum_separation(make_scenario) -> None:
     sc = make_scenario([(-60.0, 40.0)], timing__horizon_slots=3000)
-    from aoi_des.cycle import optimize_cycle
+    from aoi_des.planning.cycle import optimize_cycle
 
     c = optimize_cycle(sc, 0, (10.0, 0.0, 25.0), 0, 0.0)
     assert c is not None
@@ -392,7 +392,7 @@ def test_transmission_keeps_the_minimum_separation(make_scenario) -> None:
 def test_blocked_dp_equals_the_slot_by_slot_recursion(kind: str, reward: str, horizon: int
                                                       ) -> None:
     """The blocked DP fill is an exact re-arrangement of the per-slot recursion."""
-    from aoi_des.io import load_scenario
+    from aoi_des.config.schema import load_scenario
 
     sc = load_scenario("paper", {"timing.horizon_slots": horizon})
     model = pl.dp_model(sc, None, kind)

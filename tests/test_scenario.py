@@ -25,11 +25,11 @@ import numpy as np
 import pytest
 
 from aoi_des import AoiDesError, ScenarioError, bundled_names, load_scenario
-from aoi_des.channel import AlHouraniChannel, Tr36777Channel
+from aoi_des.model.channel import AlHouraniChannel, Tr36777Channel
 from aoi_des.errors import UnknownKeyError
-from aoi_des.io import bundled_dir, parse_override, scenario_from_dict
-from aoi_des.link import best_snr_in_envelope
-from aoi_des.scenario import SECTIONS, Scenario, Sensing, Task, Timing, Uav
+from aoi_des.config.schema import bundled_dir, parse_override, scenario_from_dict
+from aoi_des.config.link import best_snr_in_envelope
+from aoi_des.config.scenario import SECTIONS, Scenario, Sensing, Task, Timing, Uav
 
 
 # --------------------------------------------------------------------------- #
@@ -94,7 +94,7 @@ def test_bundled_scenarios_load_from_a_built_wheel(tmp_path: Path) -> None:
     assert "aoi_des/scenarios/uma_av.toml" in names
     site = tmp_path / "site"
     zipfile.ZipFile(whl).extractall(site)  # a pure-Python wheel installs by unpacking
-    code = ("import aoi_des, aoi_des.io as io; "
+    code = ("import aoi_des, aoi_des.config.schema as io; "
             "print(aoi_des.__file__); print(io.bundled_dir()); "
             "print(aoi_des.load_scenario('paper').n_tasks, aoi_des.load_scenario('uma_av').name)")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
@@ -269,7 +269,7 @@ def test_unreachable_gamma_th_states_the_best_snr_and_where(paper: Scenario) -> 
 def test_best_snr_in_envelope_is_not_beaten_by_a_dense_grid(paper: Scenario) -> None:
     # Independent search: a dense (r, z) grid over the envelope outside the
     # minimum-separation sphere (the mean SNR depends on r and z only).
-    from aoi_des.link import snr_db_at
+    from aoi_des.config.link import snr_db_at
 
     best, where = best_snr_in_envelope(paper)
     r = np.linspace(0.0, 60.0, 601)

@@ -23,7 +23,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from aoi_des import Scenario, sensing_attempts_needed, sensing_success_probability
-from aoi_des.sensing import attempt_success_probability, attempts_needed, update_success_probability
+from aoi_des.model.sensing import attempt_success_probability, attempts_needed, update_success_probability
 
 # 150 digits: 1 - p must keep p's 17 digits for p down to exp(-150) ~ 1e-65.
 CTX = decimal.Context(prec=150)

@@ -21,18 +21,18 @@ import pandas as pd
 import pytest
 
 import aoi_des
-from aoi_des import runner
-from aoi_des.campaign import Replications, campaign_from_dict, load_campaign
+from aoi_des.experiments import runner
+from aoi_des.experiments.campaign import Replications, campaign_from_dict, load_campaign
 from aoi_des.errors import AoiDesError
-from aoi_des.io import bundled_dir
-from aoi_des.runner import (
+from aoi_des.config.schema import bundled_dir
+from aoi_des.experiments.runner import (
     campaign_status,
     replay,
     replications_frame,
     run_campaign,
     stop_rule,
 )
-from aoi_des.store import CampaignStore, StoreError, open_for_run, open_store, source_hash
+from aoi_des.experiments.store import CampaignStore, StoreError, open_for_run, open_store, source_hash
 
 TINY: dict[str, Any] = {
     "name": "tiny",
@@ -344,7 +344,7 @@ KILL_SET = ["--set", "link=los-nlos", "--set", "replications.count=600"]
 
 def test_kill_9_then_resume_equals_an_uninterrupted_run(tmp_path: Path) -> None:
     store = tmp_path / "killed.sqlite"
-    cmd = [sys.executable, "-m", "aoi_des.cli", "campaign", "run", "quick_campaign",
+    cmd = [sys.executable, "-m", "aoi_des", "campaign", "run", "quick_campaign",
            "--store", str(store), "--jobs", "2", "--quiet", *KILL_SET]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             start_new_session=True)

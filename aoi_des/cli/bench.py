@@ -90,9 +90,9 @@ def table(result: dict[str, Any]) -> str:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from .bench import MEASUREMENTS, run_benchmarks
-    from .cli import _jsonable
-    from .errors import AoiDesError
+    from aoi_des.bench.suite import MEASUREMENTS, run_benchmarks
+    from aoi_des.cli.main import _jsonable
+    from aoi_des.errors import AoiDesError
 
     only = None
     if args.only:

@@ -17,7 +17,7 @@ from typing import Any, NoReturn
 
 import numpy as np
 
-from .errors import AoiDesError, ScenarioError
+from aoi_des.errors import AoiDesError, ScenarioError
 
 EXIT_USAGE = 2
 
@@ -49,7 +49,7 @@ def _print_json(obj: Any) -> None:
 
 
 def _overrides(items: Sequence[str] | None) -> dict[str, Any]:
-    from .io import parse_override
+    from aoi_des.config.schema import parse_override
 
     out: dict[str, Any] = {}
     for it in items or []:
@@ -59,7 +59,7 @@ def _overrides(items: Sequence[str] | None) -> dict[str, Any]:
 
 
 def _load(args: argparse.Namespace) -> Any:
-    from .io import load_scenario
+    from aoi_des.config.schema import load_scenario
 
     return load_scenario(getattr(args, "scenario", None), _overrides(getattr(args, "set", None)))
 
@@ -85,8 +85,8 @@ def _fmt(v: Any) -> str:
 # ---------------------------------------------------------------------------
 def scenario_derived(sc: Any) -> dict[str, Any]:
     """Derived values shown by ``scenario show``."""
-    from . import sensing_attempts_needed
-    from .link import best_snr_in_envelope
+    from aoi_des import sensing_attempts_needed
+    from aoi_des.config.link import best_snr_in_envelope
 
     best, where = best_snr_in_envelope(sc)
     w_min = int(sensing_attempts_needed(sc, sc.uav.min_height_m))
@@ -127,7 +127,7 @@ def cmd_scenario_validate(args: argparse.Namespace) -> int:
 
 
 def cmd_scenario_list(args: argparse.Namespace) -> int:
-    from .io import bundled_dir, bundled_names
+    from aoi_des.config.schema import bundled_dir, bundled_names
 
     names = bundled_names()
     if args.json:
@@ -151,7 +151,7 @@ def _parse_point(text: str) -> np.ndarray:
 
 
 def cmd_link(args: argparse.Namespace) -> int:
-    from .link import link_budget
+    from aoi_des.config.link import link_budget
 
     sc = _load(args)
     p = _parse_point(args.uav)
@@ -184,7 +184,7 @@ def cmd_link(args: argparse.Namespace) -> int:
 # plan
 # ---------------------------------------------------------------------------
 def _policies(name: str) -> list[str]:
-    from .planner import POLICIES
+    from aoi_des.planning.policies import POLICIES
 
     if name == "all":
         return list(POLICIES)
@@ -196,7 +196,7 @@ def _policies(name: str) -> list[str]:
 
 def plan_record(p: Any) -> dict[str, Any]:
     """JSON record of a plan: cycles, expected totals and time split."""
-    from .planner import expected_total_aoi
+    from aoi_des.planning.policies import expected_total_aoi
 
     split = p.time_split()
     sens = split["flight_slots"] + split["attempt_slots"]
@@ -219,7 +219,7 @@ def plan_record(p: Any) -> dict[str, Any]:
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
-    from .planner import plan
+    from aoi_des.planning.policies import plan
 
     sc = _load(args)
     out: dict[str, Any] = {}
@@ -275,7 +275,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap = _Parser(prog="aoi-des", description=(
         "Discrete-event Monte Carlo simulation of the Age of Information in a cellular "
         "Internet of UAVs (Zhang et al., sensing/communication trade-off)."))
-    from . import __version__
+    from aoi_des import __version__
 
     ap.add_argument("--version", action="version", version=f"aoi-des {__version__}")
     sub = ap.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
@@ -314,13 +314,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _register_extra(sub: Any) -> None:
     """Commands of the simulator layers (added when their modules exist)."""
-    for mod in ("cli_simulate", "cli_campaign", "cli_bench"):
-        try:
-            m = __import__(f"aoi_des.{mod}", fromlist=["register"])
-        except ModuleNotFoundError as e:
-            if e.name != f"aoi_des.{mod}":
-                raise
-            continue
+    from aoi_des.cli import bench, campaign, simulate
+
+    for m in (simulate, campaign, bench):
         m.register(sub, _add_common)
 
 

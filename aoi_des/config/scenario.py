@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ScenarioError
+from aoi_des.errors import ScenarioError
 
 CHANNEL_MODELS = ("al-hourani", "3gpp-uma-av", "3gpp-umi-av", "3gpp-rma-av")
 ENVIRONMENTS = ("custom", "suburban", "urban", "dense-urban", "highrise")
@@ -420,7 +420,7 @@ class Scenario:
     @cached_property
     def channel_model(self) -> Any:
         """The channel object (:mod:`aoi_des.channel`) described by ``channel`` and ``radio``."""
-        from .channel import make_channel
+        from aoi_des.model.channel import make_channel
 
         c = self.channel
         return make_channel(
@@ -455,7 +455,7 @@ class Scenario:
 
     def with_overrides(self, overrides: dict[str, Any]) -> Scenario:
         """A new validated scenario with dotted-key overrides applied."""
-        from .io import scenario_from_dict
+        from aoi_des.config.schema import scenario_from_dict
 
         return scenario_from_dict(self.to_dict(), overrides=overrides, source=self.name)
 

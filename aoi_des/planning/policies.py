@@ -49,12 +49,12 @@ from typing import Any, Literal, cast
 
 import numpy as np
 
-from . import aoi
-from .cycle import optimize_cycle
-from .errors import AoiDesError, InfeasibleError
-from .link import best_snr_in_envelope
-from .plan import Cycle, Plan
-from .scenario import Scenario
+from aoi_des.model import aoi
+from aoi_des.planning.cycle import optimize_cycle
+from aoi_des.errors import AoiDesError, InfeasibleError
+from aoi_des.config.link import best_snr_in_envelope
+from aoi_des.planning.schedule import Cycle, Plan
+from aoi_des.config.scenario import Scenario
 
 POLICIES = ("dp", "greedy", "random")
 

@@ -13,10 +13,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from . import channel as ch
+from aoi_des.model import channel as ch
 
 if TYPE_CHECKING:
-    from .scenario import Scenario
+    from aoi_des.config.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
 

@@ -86,17 +86,17 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from . import des
-from .des import LINK_MODELS, SimulationError, Trace
-from .planner import POLICIES, expected_total_aoi
-from .planner import plan as make_plan
-from .vectorized import CompiledPlan, compile_plan, simulate_uniforms
+from aoi_des.engines import des
+from aoi_des.engines.des import LINK_MODELS, SimulationError, Trace
+from aoi_des.planning.policies import POLICIES, expected_total_aoi
+from aoi_des.planning.policies import plan as make_plan
+from aoi_des.engines.vectorized import CompiledPlan, compile_plan, simulate_uniforms
 
 if TYPE_CHECKING:
     import pandas as pd
 
-    from .plan import Plan
-    from .scenario import Scenario
+    from aoi_des.planning.schedule import Plan
+    from aoi_des.config.scenario import Scenario
 
 __all__ = [
     "CHANNEL_STREAM",

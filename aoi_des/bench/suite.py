@@ -103,11 +103,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import simpy
 
-from . import des
+from aoi_des.engines import des
 
 if TYPE_CHECKING:
-    from .plan import Plan
-    from .scenario import Scenario
+    from aoi_des.planning.schedule import Plan
+    from aoi_des.config.scenario import Scenario
 
 __all__ = [
     "MEASUREMENTS",
@@ -517,7 +517,7 @@ def large_scenario(n_tasks: int = 20, horizon_slots: int = 100_000,
     times the golden angle around the BS: fixed, distinct positions spread
     evenly over the disc (like pseudo-random ones, without a seed to keep).
     """
-    from .io import resolve_source, scenario_from_dict
+    from aoi_des.config.schema import resolve_source, scenario_from_dict
 
     doc, src = resolve_source("paper")
     doc = copy.deepcopy(doc)
@@ -535,7 +535,7 @@ def large_scenario(n_tasks: int = 20, horizon_slots: int = 100_000,
 
 def _paper(horizon: int | None = None, tasks: int | None = None) -> Scenario:
     """The paper scenario, optionally with another horizon or only its first ``tasks`` tasks."""
-    from .io import resolve_source, scenario_from_dict
+    from aoi_des.config.schema import resolve_source, scenario_from_dict
 
     doc, src = resolve_source("paper")
     doc = copy.deepcopy(doc)
@@ -552,7 +552,7 @@ def machine_info() -> dict[str, Any]:
     """CPU count and model, platform, Python and library versions, load average."""
     import joblib
 
-    from . import __version__
+    from aoi_des import __version__
 
     model = ""
     with contextlib.suppress(OSError):
@@ -576,7 +576,7 @@ def machine_info() -> dict[str, Any]:
 # 1-4: engines
 # --------------------------------------------------------------------------- #
 def _streams(start: int, n: int) -> list[np.random.Generator]:
-    from .montecarlo import replication_streams
+    from aoi_des.experiments.montecarlo import replication_streams
 
     return [replication_streams(SEED, r, (0,))[0] for r in range(start, start + n)]
 
@@ -657,7 +657,7 @@ def _event_vs_slot(plan: Plan, s: Sizes) -> dict[str, Any]:
 
 
 def _chunk_timer(plan: Plan, n: int, engine: str) -> Callable[[], float]:
-    from .montecarlo import simulate_chunk
+    from aoi_des.experiments.montecarlo import simulate_chunk
 
     def run() -> float:
         t = time.perf_counter()
@@ -680,8 +680,8 @@ def _vectorized_vs_simpy(plan: Plan, s: Sizes) -> dict[str, Any]:
 
 
 def _vectorized_vs_rng_floor(plan: Plan, s: Sizes) -> dict[str, Any]:
-    from .montecarlo import sensing_uniforms
-    from .vectorized import compile_plan, simulate_uniforms
+    from aoi_des.experiments.montecarlo import sensing_uniforms
+    from aoi_des.engines.vectorized import compile_plan, simulate_uniforms
 
     cp = compile_plan(plan)
     R, n = s.vectorized_replications, cp.n_draws
@@ -766,7 +766,7 @@ def _busy_loops(processes: int, iterations: int) -> float:
 
 _ENGINE_PROCESS = """
 import pickle, sys, time
-from aoi_des.montecarlo import simulate_chunk
+from aoi_des.experiments.montecarlo import simulate_chunk
 with open(sys.argv[1], "rb") as f:
     plan = pickle.load(f)
 R = int(sys.argv[2])
@@ -825,7 +825,7 @@ def _scaling(one: Sequence[float], two: Sequence[float]) -> list[float]:
 
 
 def _parallel_speedup(plan: Plan, s: Sizes, tmp: Path) -> dict[str, Any]:
-    from .montecarlo import simulate, simulate_chunk
+    from aoi_des.experiments.montecarlo import simulate, simulate_chunk
 
     t = time.perf_counter()
     simulate_chunk(plan, SEED, 0, 50, engine="des")
@@ -904,7 +904,7 @@ def hwm():
         pass
     import resource
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-from aoi_des.montecarlo import simulate
+from aoi_des.experiments.montecarlo import simulate
 with open(sys.argv[1], "rb") as f:
     plan = pickle.load(f)
 R, engine = int(sys.argv[2]), sys.argv[3]
@@ -959,7 +959,7 @@ def _memory(plan: Plan, s: Sizes, tmp: Path) -> dict[str, Any]:
 # 7: planner
 # --------------------------------------------------------------------------- #
 def _planner(s: Sizes) -> dict[str, Any]:
-    from .planner import plan as make_plan
+    from aoi_des.planning.policies import plan as make_plan
 
     targets = {"paper": 2.0, "large": 60.0}
 
@@ -1012,8 +1012,8 @@ def _end_to_end(s: Sizes, tmp: Path) -> dict[str, Any]:
     walls: dict[str, float] = {}
     info: dict[str, Any] = {}
     try:
-        from .campaign import load_campaign
-        from .runner import run_campaign
+        from aoi_des.experiments.campaign import load_campaign
+        from aoi_des.experiments.runner import run_campaign
         method = "runner.run_campaign (loky, n_jobs=2)"
     except ImportError:
         load_campaign = run_campaign = None  # type: ignore[assignment]
@@ -1052,8 +1052,8 @@ def _end_to_end_fallback(name: str, ov: dict[str, Any] | None) -> tuple[float, d
     import itertools
     import tomllib
 
-    from .io import bundled_dir
-    from .montecarlo import simulate
+    from aoi_des.config.schema import bundled_dir
+    from aoi_des.experiments.montecarlo import simulate
 
     doc = tomllib.loads((bundled_dir() / f"{name}.toml").read_text())
     grid = dict(doc.get("grid", {}))
@@ -1083,7 +1083,7 @@ def _end_to_end_fallback(name: str, ov: dict[str, Any] | None) -> tuple[float, d
 
 
 def _paper_with(overrides: dict[str, Any]) -> Scenario:
-    from .io import load_scenario
+    from aoi_des.config.schema import load_scenario
 
     return load_scenario("paper", overrides)
 
@@ -1117,7 +1117,7 @@ def run_benchmarks(quick: bool = False, progress: Callable[[str], None] | None =
         ``label``, ``unit``, ``median``, ``min``, ``max``) and
         measurement-specific fields.
     """
-    from .planner import plan as make_plan
+    from aoi_des.planning.policies import plan as make_plan
 
     names = list(MEASUREMENTS if only is None else only)
     for n in names:

@@ -70,9 +70,9 @@ from typing import Any
 
 import numpy as np
 
-from .errors import AoiDesError, UnknownKeyError
-from .montecarlo import ENGINES, LINK_MODELS, resolve_engine
-from .scenario import SECTIONS, Scenario
+from aoi_des.errors import AoiDesError, UnknownKeyError
+from aoi_des.experiments.montecarlo import ENGINES, LINK_MODELS, resolve_engine
+from aoi_des.config.scenario import SECTIONS, Scenario
 
 LINKS = LINK_MODELS
 SCALES = ("linear", "log", "log1m")
@@ -362,7 +362,7 @@ class Campaign:
 
     def scenario_for(self, point: Point | int) -> Scenario:
         """The validated scenario of a point (raises ScenarioError when invalid)."""
-        from .io import scenario_from_dict
+        from aoi_des.config.schema import scenario_from_dict
 
         p = self.points[point] if isinstance(point, int) else point
         return scenario_from_dict(copy.deepcopy(self.base_doc), self.scenario_overrides(p),
@@ -370,7 +370,7 @@ class Campaign:
 
     def base_scenario(self) -> Scenario:
         """The base scenario with the campaign's overrides (no point values)."""
-        from .io import scenario_from_dict
+        from aoi_des.config.schema import scenario_from_dict
 
         return scenario_from_dict(copy.deepcopy(self.base_doc), self.overrides,
                                   source=self.scenario_source)
@@ -456,7 +456,7 @@ def _parse_replications(raw: Any) -> Replications:
 
 
 def _resolve_base(source: Any, base_dir: Path | None) -> tuple[dict[str, Any], str]:
-    from .io import read_toml, resolve_source
+    from aoi_des.config.schema import read_toml, resolve_source
 
     if not isinstance(source, str) or not source:
         raise CampaignError(f"scenario = {source!r}: must be a bundled scenario name or a path")
@@ -499,7 +499,7 @@ def campaign_from_dict(
     CampaignError, UnknownKeyError, ScenarioError
         One line naming the key.
     """
-    from .planner import POLICIES
+    from aoi_des.planning.policies import POLICIES
 
     if "tasks" in doc:
         raise CampaignError(f"{source}: this is a scenario file ([[tasks]]), not a campaign; "
@@ -574,7 +574,7 @@ def campaign_from_dict(
                             "key, or [[points]] tables")
 
     base_plain: dict[str, Any] = copy.deepcopy(base_doc)
-    from .io import scenario_from_dict
+    from aoi_des.config.schema import scenario_from_dict
 
     # The base with the campaign's overrides must itself be a scenario: it
     # supplies the grid columns that extra points leave out, and a typo in
@@ -654,7 +654,7 @@ def load_campaign(source: str | Path, overrides: Mapping[str, Any] | None = None
     -------
     Campaign
     """
-    from .io import bundled_dir
+    from aoi_des.config.schema import bundled_dir
 
     p = Path(source)
     if not (p.suffix == ".toml" or p.exists() or "/" in str(source)):
@@ -685,7 +685,7 @@ def load_campaign(source: str | Path, overrides: Mapping[str, Any] | None = None
 
 def bundled_campaigns() -> list[str]:
     """Names of the bundled campaign files (TOML files with a ``[replications]`` table)."""
-    from .io import bundled_documents
+    from aoi_des.config.schema import bundled_documents
 
     return [name for name, doc in bundled_documents()
             if "tasks" not in doc and "replications" in doc]

@@ -52,7 +52,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import AoiDesError
+from aoi_des.errors import AoiDesError
 
 FORMAT = "aoi-des-campaign-store"
 SCHEMA_VERSION = "1"
@@ -142,14 +142,14 @@ def source_hash(root: Path | None = None) -> str:
 
 @functools.lru_cache(maxsize=1)
 def _package_source_hash() -> str:
-    return source_hash(Path(__file__).resolve().parent)
+    return source_hash(Path(__file__).resolve().parents[1])
 
 
 def code_versions() -> dict[str, str]:
     """Versions that must match between a store, the client and Dask workers."""
     import simpy
 
-    from . import __version__
+    from aoi_des import __version__
 
     return {
         "code_version": __version__,

@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from .errors import AoiDesError
+from aoi_des.errors import AoiDesError
 
 LINKS = ("mean", "los-nlos", "los-nlos-shadowing")
 ENGINES = ("auto", "des", "vectorized")
@@ -20,13 +20,13 @@ def _policy_list(text: str) -> list[str] | str:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from . import cli
-    from .montecarlo import simulate
+    from aoi_des.cli import main as cli
+    from aoi_des.experiments.montecarlo import simulate
 
     sc = cli._load(args)
     plans = None
     if args.cycle_method:
-        from .planner import plan
+        from aoi_des.planning.policies import plan
 
         names = ["dp", "greedy", "random"] if args.policy == "all" else _policy_list(args.policy)
         plans = {p: plan(sc, p, seed=args.seed, cycle_method=args.cycle_method) for p in names}
@@ -62,7 +62,7 @@ def _write(res: Any, out: Path) -> None:
     suffix = out.suffix.lower()
     out.parent.mkdir(parents=True, exist_ok=True)
     if suffix == ".json":
-        from .cli import _jsonable
+        from aoi_des.cli.main import _jsonable
 
         out.write_text(json.dumps(_jsonable(res.to_json_dict()), indent=2))
     elif suffix == ".csv":

@@ -62,15 +62,15 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from . import channel as ch
-from . import geometry as geo
-from .errors import ArgumentError, InfeasibleError
-from .link import bits_per_slot_at, snr_db_at
-from .plan import Cycle
-from .sensing import attempt_success_probability, attempts_needed, update_success_probability
+from aoi_des.model import channel as ch
+from aoi_des.model import geometry as geo
+from aoi_des.errors import ArgumentError, InfeasibleError
+from aoi_des.config.link import bits_per_slot_at, snr_db_at
+from aoi_des.planning.schedule import Cycle
+from aoi_des.model.sensing import attempt_success_probability, attempts_needed, update_success_probability
 
 if TYPE_CHECKING:
-    from .scenario import Scenario
+    from aoi_des.config.scenario import Scenario
 
 #: Step [m] of the central differences used for the rate gradient.
 GRADIENT_STEP_M = 1e-3

@@ -30,9 +30,9 @@ from typing import Any
 
 import numpy as np
 
-from .campaign import Campaign, Replications, load_campaign
-from .errors import AoiDesError
-from .store import CampaignStore, code_versions, open_for_run, open_store
+from aoi_des.experiments.campaign import Campaign, Replications, load_campaign
+from aoi_des.errors import AoiDesError
+from aoi_des.experiments.store import CampaignStore, code_versions, open_for_run, open_store
 
 BACKENDS = ("loky", "dask")
 #: Chunk durations [s]: at least ``min`` (dispatch and commit overhead stay
@@ -125,7 +125,7 @@ def _error_text(e: BaseException) -> str:
 
 def plan_summary(p: Any) -> dict[str, Any]:
     """The plan's JSON summary kept in the store."""
-    from .planner import expected_total_aoi
+    from aoi_des.planning.policies import expected_total_aoi
 
     split = p.time_split()
     sens = split["flight_slots"] + split["attempt_slots"]
@@ -146,7 +146,7 @@ def plan_summary(p: Any) -> dict[str, Any]:
 
 def _plan_task(key: tuple[int, str], scenario: Any, policy: str, seed: int
                ) -> tuple[tuple[int, str], Any, dict[str, Any] | None, str | None]:
-    from .planner import expected_total_aoi, plan
+    from aoi_des.planning.policies import expected_total_aoi, plan
 
     try:
         p = plan(scenario, policy, seed=seed)
@@ -160,7 +160,7 @@ def _plan_task(key: tuple[int, str], scenario: Any, policy: str, seed: int
 
 def _simulate_task(key: tuple[int, str], plan: Any, seed: int, start: int, stop: int, link: str,
                    engine: str) -> tuple[tuple[int, str], int, int, Any, float, str | None]:
-    from .montecarlo import simulate_chunk
+    from aoi_des.experiments.montecarlo import simulate_chunk
 
     t0 = time.perf_counter()
     try:
@@ -174,7 +174,7 @@ def probe_versions() -> dict[str, str]:
     """Run on a Dask worker: the versions it would compute with."""
     import platform
 
-    from .store import code_versions as cv
+    from aoi_des.experiments.store import code_versions as cv
 
     return {**cv(), "python_version": platform.python_version()}
 
@@ -422,7 +422,7 @@ def run_campaign(
         raise AoiDesError("--scheduler-address needs --backend dask")
     jobs = _resolve_jobs(n_jobs)
     t_start = time.perf_counter()
-    from .store import check_file, now
+    from aoi_des.experiments.store import check_file, now
 
     def open_() -> CampaignStore:
         return open_for_run(store_path, name=campaign.name, source=campaign.source,
@@ -461,7 +461,7 @@ def run_campaign(
 
 def _finish(campaign: Campaign, store: CampaignStore, rec: RunRecord, status: str,
             t_start: float) -> None:
-    from .store import now
+    from aoi_des.experiments.store import now
 
     plans = store.plans()
     if status == "ok":
@@ -657,7 +657,7 @@ def campaign_status(store_path: str | Path) -> dict[str, Any]:
         with ``grid``, ``status``, ``stored``, ``contiguous``, ``needed``
         (the final count when done, else the least still needed) and ``error``.
     """
-    from .campaign import Replications
+    from aoi_des.experiments.campaign import Replications
 
     with open_store(store_path) as st:
         meta = st.meta()

@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 if TYPE_CHECKING:
     import pandas as pd
 
-    from .scenario import Scenario
+    from aoi_des.config.scenario import Scenario
 
 
 @dataclass(frozen=True)

@@ -40,11 +40,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from . import aoi
-from .des import SimulationError, check_plan
+from aoi_des.model import aoi
+from aoi_des.engines.des import SimulationError, check_plan
 
 if TYPE_CHECKING:
-    from .plan import Plan
+    from aoi_des.planning.schedule import Plan
 
 __all__ = ["BlockTotals", "CompiledPlan", "compile_plan", "draw_uniforms", "simulate_block",
            "simulate_uniforms"]

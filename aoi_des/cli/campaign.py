@@ -23,7 +23,7 @@ from typing import Any
 
 
 def _overrides(items: list[str] | None) -> dict[str, Any]:
-    from .io import parse_override
+    from aoi_des.config.schema import parse_override
 
     out: dict[str, Any] = {}
     for it in items or []:
@@ -33,7 +33,7 @@ def _overrides(items: list[str] | None) -> dict[str, Any]:
 
 
 def _print_json(obj: Any) -> None:
-    from .cli import _print_json as pj
+    from aoi_des.cli.main import _print_json as pj
 
     pj(obj)
 
@@ -47,8 +47,8 @@ def _fmt(v: Any) -> str:
 
 
 def cmd_list(args: argparse.Namespace) -> int:
-    from .campaign import bundled_campaigns
-    from .io import bundled_dir
+    from aoi_des.experiments.campaign import bundled_campaigns
+    from aoi_des.config.schema import bundled_dir
 
     names = bundled_campaigns()
     if args.json:
@@ -59,7 +59,7 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 
 def cmd_show(args: argparse.Namespace) -> int:
-    from .campaign import load_campaign
+    from aoi_des.experiments.campaign import load_campaign
 
     c = load_campaign(args.file, _overrides(args.set))
     rec = c.record()
@@ -81,8 +81,8 @@ def cmd_show(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from .campaign import load_campaign
-    from .runner import run_campaign
+    from aoi_des.experiments.campaign import load_campaign
+    from aoi_des.experiments.runner import run_campaign
 
     c = load_campaign(args.file, _overrides(args.set))
     rec = run_campaign(c, args.store, n_jobs=args.jobs, backend=args.backend,
@@ -101,7 +101,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_status(args: argparse.Namespace) -> int:
-    from .runner import campaign_status
+    from aoi_des.experiments.runner import campaign_status
 
     st = campaign_status(args.store)
     if args.json:
@@ -134,7 +134,7 @@ SUMMARY_COLUMNS = ["policy", "status", "replications", "mean", "ci_low", "ci_hig
 
 
 def cmd_summary(args: argparse.Namespace) -> int:
-    from .runner import campaign_summary
+    from aoi_des.experiments.runner import campaign_summary
 
     df = campaign_summary(args.store, reference=args.reference or "dp")
     if args.csv:
@@ -160,7 +160,7 @@ def cmd_summary(args: argparse.Namespace) -> int:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    from .runner import export
+    from aoi_des.experiments.runner import export
 
     n = export(args.store, args.format, args.out)
     if args.json:

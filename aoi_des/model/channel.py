@@ -48,7 +48,7 @@ from typing import Any, ClassVar, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import AoiDesError
+from aoi_des.errors import AoiDesError
 
 FloatArray = NDArray[np.float64]
 

@@ -25,8 +25,8 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ScenarioError, UnknownKeyError
-from .scenario import SECTIONS, Scenario, Task
+from aoi_des.errors import ScenarioError, UnknownKeyError
+from aoi_des.config.scenario import SECTIONS, Scenario, Task
 
 DEFAULT_SCENARIO = "paper"
 TOP_LEVEL_KEYS = ("name", "description", *SECTIONS, "tasks")
@@ -43,7 +43,7 @@ def bundled_dir() -> Path:
     p = Path(str(pkg))
     if p.is_dir():
         return p
-    return Path(__file__).resolve().parent.parent / "scenarios"
+    return Path(__file__).resolve().parents[2] / "scenarios"
 
 
 def bundled_documents() -> list[tuple[str, dict[str, Any]]]:
@@ -217,8 +217,8 @@ def scenario_from_dict(
 
 def validate_scenario(sc: Scenario, check_reachability: bool = True) -> None:
     """Cross-field checks: channel validity ranges and a reachable ``gamma_th``."""
-    from .channel import ChannelRangeError
-    from .link import best_snr_in_envelope
+    from aoi_des.model.channel import ChannelRangeError
+    from aoi_des.config.link import best_snr_in_envelope
 
     model = sc.channel_model
     bs = sc.bs_position_m

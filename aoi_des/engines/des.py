@@ -96,12 +96,12 @@ import numpy as np
 import simpy
 from numpy.typing import NDArray
 
-from . import channel as ch
-from .errors import SimulationError
+from aoi_des.model import channel as ch
+from aoi_des.errors import SimulationError
 
 if TYPE_CHECKING:
-    from .plan import Cycle, Plan
-    from .scenario import Scenario
+    from aoi_des.planning.schedule import Cycle, Plan
+    from aoi_des.config.scenario import Scenario
 
 __all__ = [
     "HORIZON_PRIORITY",

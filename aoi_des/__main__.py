@@ -1,0 +1,7 @@
+"""``python -m aoi_des ...``: the same as the ``aoi-des`` command."""
+
+import sys
+
+from aoi_des.cli.main import main
+
+sys.exit(main())
