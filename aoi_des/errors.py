@@ -1,14 +1,40 @@
-"""Exceptions of aoi-des.
+"""Exceptions of aoi-des: one family, each error naming a field, its value and the reason.
 
-Every error a user can cause (a bad scenario, an impossible threshold, a bad
-command-line value) is an :class:`AoiDesError`; the CLI prints its one-line
-message and exits with status 2, without a traceback. Anything else is a bug
-and keeps its traceback.
+Every error a user can cause (a bad scenario or campaign file, an impossible
+threshold, a bad argument, an unusable store) is a :class:`FieldError`
+carrying
+
+* ``field``: what is wrong, named as the library names it: a dotted scenario
+  key (``"sensing.p_th"``), a campaign key (``"replications.count"``), or a
+  function parameter (``"n_jobs"``). The command line maps parameter names
+  to its own flags (``n_jobs`` -> ``--jobs``) when it prints the error;
+* ``value``: the offending value (:data:`NO_VALUE` when there is none, e.g.
+  a missing table);
+* ``reason``: why, in words (``"must be in (0, 1)"``).
+
+``str(error)`` is the one-line message ``"field = value: reason"``. The CLI
+prints it and exits with status 2, without a traceback; anything that is
+not an :class:`AoiDesError` is a bug and keeps its traceback.
+
+:func:`suggest_key` is the one "did you mean" of the package.
 """
 
 from __future__ import annotations
 
+import difflib
+from collections.abc import Iterable
 from typing import Any
+
+
+class _NoValue:
+    """Marker of an error without a value (``repr`` is never printed)."""
+
+    def __repr__(self) -> str:  # pragma: no cover - never formatted
+        return "<no value>"
+
+
+NO_VALUE: Any = _NoValue()
+"""``value`` of an error that has none (a missing key, a table that is absent)."""
 
 
 class AoiDesError(Exception):
@@ -16,15 +42,15 @@ class AoiDesError(Exception):
 
 
 class FieldError(AoiDesError, ValueError):
-    """A named field or argument has an invalid value.
+    """A named field or parameter has an invalid value.
 
     Parameters
     ----------
     field : str
-        Dotted key of a scenario field (``"sensing.p_th"``) or name of an
-        argument (``"replications"``).
+        Dotted key of a scenario or campaign field (``"sensing.p_th"``) or
+        name of a parameter (``"replications"``).
     value : Any
-        The offending value.
+        The offending value, or :data:`NO_VALUE`.
     reason : str
         Why it is rejected, e.g. ``"must be in (0, 1)"``.
     """
@@ -33,15 +59,33 @@ class FieldError(AoiDesError, ValueError):
         self.field = field
         self.value = value
         self.reason = reason
-        super().__init__(f"{field} = {value!r}: {reason}")
+        super().__init__(format_field(field, value, reason))
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        # Errors cross process boundaries (joblib, Dask): rebuild them from
+        # their three parts, whatever the subclass's own constructor takes.
+        return (_rebuild, (type(self), self.field, self.value, self.reason))
+
+
+def _rebuild(cls: type[FieldError], field: str, value: Any, reason: str) -> FieldError:
+    err = cls.__new__(cls)
+    FieldError.__init__(err, field, value, reason)
+    return err
+
+
+def format_field(field: str, value: Any, reason: str) -> str:
+    """The one-line text of an error: ``"field = value: reason"`` (``"field: reason"``)."""
+    if value is NO_VALUE:
+        return f"{field}: {reason}"
+    return f"{field} = {value!r}: {reason}"
 
 
 class ScenarioError(FieldError):
-    """A scenario field has an invalid value (see :class:`FieldError`)."""
+    """A scenario field has an invalid value, or a scenario file cannot be read."""
 
 
 class SimulationError(FieldError):
-    """A simulation argument has an invalid value (see :class:`FieldError`)."""
+    """A simulation argument has an invalid value."""
 
     @property
     def argument(self) -> str:
@@ -49,21 +93,86 @@ class SimulationError(FieldError):
         return self.field
 
 
-class UnknownKeyError(ScenarioError):
-    """A scenario or campaign file has a key that does not exist."""
-
-    def __init__(self, field: str, suggestion: str | None, valid: list[str] | None = None) -> None:
-        self.field = field
-        self.value = field
-        hint = f"; did you mean {suggestion!r}?" if suggestion else (
-            f" (valid: {', '.join(valid)})" if valid else "")
-        self.reason = "unknown key" + hint
-        Exception.__init__(self, f"{field}: unknown key{hint}")
+class CampaignError(FieldError):
+    """A campaign file or campaign argument is invalid."""
 
 
-class ArgumentError(AoiDesError, ValueError):
+class StoreError(FieldError):
+    """A results store cannot be used (``field`` is the parameter naming the store)."""
+
+
+class ArgumentError(FieldError):
     """A function or command argument has an invalid value (an unknown name, ...)."""
 
 
-class InfeasibleError(AoiDesError, ValueError):
+class InfeasibleError(FieldError):
     """The request cannot be met by any schedule (e.g. an unreachable threshold)."""
+
+
+class UnknownKeyError(ScenarioError):
+    """A scenario or campaign file has a key that does not exist.
+
+    Parameters
+    ----------
+    field : str
+        The full dotted key as written (``"sensing.pth"``).
+    suggestion : str or None
+        The closest valid full key, if any (``"sensing.p_th"``).
+    valid : list of str, optional
+        The valid keys at that place, listed when there is no suggestion.
+    """
+
+    def __init__(self, field: str, suggestion: str | None,
+                 valid: Iterable[str] | None = None) -> None:
+        self.suggestion = suggestion
+        valid = list(valid or [])
+        if suggestion:
+            reason = f"unknown key; did you mean {suggestion!r}?"
+        elif valid:
+            reason = f"unknown key (valid: {', '.join(valid)})"
+        else:
+            reason = "unknown key"
+        super().__init__(field, NO_VALUE, reason)
+
+
+def suggest_key(key: str, valid: Iterable[str], cutoff: float = 0.5) -> str | None:
+    """The valid name closest to ``key`` (``difflib``'s ratio >= ``cutoff``), or None."""
+    hint = difflib.get_close_matches(str(key), [str(v) for v in valid], n=1, cutoff=cutoff)
+    return hint[0] if hint else None
+
+
+def unknown_key(key: str, valid: Iterable[str], where: str = "") -> UnknownKeyError:
+    """The error of an unknown ``key`` in the table ``where`` (a dotted prefix, or "")."""
+    valid = list(valid)
+    hint = suggest_key(key, valid)
+    full = f"{where}.{key}" if where else key
+    return UnknownKeyError(full, (f"{where}.{hint}" if where else hint) if hint else None, valid)
+
+
+def choice_error(cls: type[FieldError], field: str, value: Any, choices: Iterable[str],
+                 what: str = "") -> FieldError:
+    """``field = value: unknown <what> (choose from a, b, c); did you mean 'b'?``."""
+    choices = [str(c) for c in choices]
+    hint = suggest_key(str(value), choices) if isinstance(value, str) else None
+    reason = f"unknown {what or 'value'} (choose from {', '.join(choices)})"
+    if hint:
+        reason += f"; did you mean {hint!r}?"
+    return cls(field, value, reason)
+
+
+__all__ = [
+    "NO_VALUE",
+    "AoiDesError",
+    "ArgumentError",
+    "CampaignError",
+    "FieldError",
+    "InfeasibleError",
+    "ScenarioError",
+    "SimulationError",
+    "StoreError",
+    "UnknownKeyError",
+    "choice_error",
+    "format_field",
+    "suggest_key",
+    "unknown_key",
+]

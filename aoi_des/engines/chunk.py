@@ -1,0 +1,232 @@
+"""One chunk of replications of one plan: the unit of work the experiment layer dispatches.
+
+:func:`simulate_chunk` runs replications ``start..stop-1`` of a plan with
+one engine and returns their per-replication totals as a
+:class:`ChunkResult`. Replication ``r`` reads the streams of ``(seed, r)``
+(:mod:`aoi_des.engines.streams`), so a chunk's rows do not depend on how
+the index range is split into chunks, on the order chunks run in, or on
+the worker that runs them.
+
+Engines: ``"vectorized"`` (:mod:`aoi_des.engines.vectorized`, numpy over
+the whole chunk; the ``mean`` link only, no traces) and ``"des"``
+(:mod:`aoi_des.engines.des`, the SimPy model, one replication at a time;
+every link model, traces). Both give identical integer totals for the same
+``(seed, r)``. ``"auto"`` picks the vectorized engine where it applies.
+"""
+
+from __future__ import annotations
+
+import numbers
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from aoi_des.engines import des
+from aoi_des.engines.des import LINK_MODELS, Trace
+from aoi_des.engines.streams import replication_streams, sensing_uniforms
+from aoi_des.engines.vectorized import CompiledPlan, check_plan, compile_plan, simulate_uniforms
+from aoi_des.errors import SimulationError, choice_error
+from aoi_des.planning.schedule import Plan
+
+__all__ = ["ENGINES", "ChunkResult", "check_integer", "check_link", "payload", "resolve_engine",
+           "run_chunk", "simulate_chunk"]
+
+ENGINES = ("auto", "des", "vectorized")
+"""``auto``: vectorized for the ``mean`` link (without trace), SimPy otherwise."""
+
+IntArray = NDArray[np.int64]
+
+
+def check_integer(name: str, value: Any, minimum: int | None = None) -> int:
+    """``value`` as an int, or a :class:`SimulationError` naming the parameter ``name``."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Integral):
+        raise SimulationError(name, value, "must be an integer")
+    out = int(value)
+    if minimum is not None and out < minimum:
+        raise SimulationError(name, value, f"must be >= {minimum}")
+    return out
+
+
+def check_link(link: Any) -> str:
+    """``link`` if it is one of :data:`~aoi_des.engines.des.LINK_MODELS`."""
+    if link not in LINK_MODELS:
+        raise choice_error(SimulationError, "link", link, LINK_MODELS, "link model")
+    return str(link)
+
+
+def resolve_engine(engine: str, link: str = "mean", trace: bool = False) -> str:
+    """The engine that runs: ``"vectorized"`` or ``"des"``.
+
+    ``"auto"`` picks the vectorized engine for the ``mean`` link without
+    trace and SimPy otherwise. The vectorized engine with a stochastic link
+    or with ``trace=True`` is a user error.
+
+    Raises
+    ------
+    SimulationError
+    """
+    if engine not in ENGINES:
+        raise choice_error(SimulationError, "engine", engine, ENGINES, "engine")
+    link = check_link(link)
+    if engine == "auto":
+        return "vectorized" if link == "mean" and not trace else "des"
+    if engine == "vectorized" and link != "mean":
+        raise SimulationError("engine", engine, f"the vectorized engine only runs the 'mean' "
+                                                f"link, not link={link!r}; use engine='des'")
+    if engine == "vectorized" and trace:
+        raise SimulationError("engine", engine, "traces come from the SimPy model; use "
+                                                "engine='des' with trace=True")
+    return engine
+
+
+@dataclass(frozen=True)
+class ChunkResult:
+    """Per-replication totals of replications ``start..stop-1`` of one plan.
+
+    Attributes
+    ----------
+    replication : ndarray of int64, shape (R,)
+        Replication indices.
+    total_aoi : ndarray of int64, shape (R,)
+        Total AoI ``sum_n sum_{t=1}^T A_n(t)`` [slots].
+    task_aoi, peak_aoi : ndarray of int64, shape (R, N)
+        Total and peak AoI of each task [slots].
+    attempted, successful, delivered : ndarray of int64, shape (R,)
+        Updates whose sensing completed by T / also succeeded / also
+        delivered by T.
+    engine : str
+        ``"vectorized"`` or ``"des"``.
+    traces : tuple of Trace, optional
+        One per replication with ``trace=True`` (SimPy only).
+    """
+
+    replication: IntArray
+    total_aoi: IntArray
+    task_aoi: IntArray
+    peak_aoi: IntArray
+    attempted: IntArray
+    successful: IntArray
+    delivered: IntArray
+    engine: str
+    traces: tuple[Trace, ...] | None = field(default=None, repr=False)
+
+    def __len__(self) -> int:
+        return int(self.replication.size)
+
+    @classmethod
+    def concat(cls, chunks: Sequence[ChunkResult]) -> ChunkResult:
+        """Join chunks in replication order (they must share the engine).
+
+        Each column is filled into one preallocated array (no intermediate
+        copies).
+        """
+        if not chunks:
+            raise SimulationError("chunks", [], "needs at least one chunk")
+        order = sorted(chunks, key=lambda c: int(c.replication[0]) if len(c) else -1)
+        cols = ("replication", "total_aoi", "task_aoi", "peak_aoi", "attempted", "successful",
+                "delivered")
+        n = sum(len(c) for c in order)
+        out: dict[str, Any] = {}
+        for name in cols:
+            first = getattr(order[0], name)
+            arr = np.empty((n, *first.shape[1:]), dtype=first.dtype)
+            i = 0
+            for c in order:
+                part = getattr(c, name)
+                arr[i:i + len(part)] = part
+                i += len(part)
+            out[name] = arr
+        traces = None
+        if all(c.traces is not None for c in order):
+            traces = tuple(t for c in order for t in (c.traces or ()))
+        return cls(**out, engine=order[0].engine, traces=traces)
+
+
+def _vectorized_chunk(cp: CompiledPlan, seed: int, start: int, stop: int) -> ChunkResult:
+    b = simulate_uniforms(cp, sensing_uniforms(seed, start, stop, cp.n_draws))
+    return ChunkResult(np.arange(start, stop, dtype=np.int64), b.total_aoi, b.task_aoi,
+                       b.peak_aoi, b.attempted, b.successful, b.delivered, "vectorized")
+
+
+def _des_chunk(plan: Plan, seed: int, start: int, stop: int, link: str, trace: bool
+               ) -> ChunkResult:
+    tables = des.channel_tables(plan) if link != "mean" else None
+    R, N = stop - start, plan.scenario.n_tasks
+    total = np.empty(R, dtype=np.int64)
+    task = np.empty((R, N), dtype=np.int64)
+    peak = np.empty((R, N), dtype=np.int64)
+    counts = np.empty((3, R), dtype=np.int64)
+    traces: list[Trace] = []
+    for k, r in enumerate(range(start, stop)):
+        sensing, chan = replication_streams(seed, r)
+        res = des.simulate_replication(plan, sensing, chan, link=link, trace=trace,
+                                       tables=tables, checked=True)
+        total[k], task[k], peak[k] = res.total_aoi, res.task_aoi, res.peak_aoi
+        counts[:, k] = (res.attempted, res.successful, res.delivered)
+        if res.trace is not None:
+            traces.append(res.trace)
+    return ChunkResult(np.arange(start, stop, dtype=np.int64), total, task, peak,
+                       counts[0], counts[1], counts[2], "des",
+                       tuple(traces) if trace else None)
+
+
+def payload(plan: Plan, engine: str, link: str) -> Plan | CompiledPlan:
+    """What a worker needs to run chunks of ``plan``: checked once, small to pickle.
+
+    The vectorized engine needs only the plan's compiled arrays; SimPy needs
+    the plan itself (the stochastic links replay its positions).
+    """
+    if engine == "vectorized":
+        return compile_plan(plan)
+    check_plan(plan, need_positions=link != "mean")
+    return plan
+
+
+def run_chunk(work: Plan | CompiledPlan, seed: int, start: int, stop: int, link: str,
+              engine: str, trace: bool = False) -> ChunkResult:
+    """Replications ``start..stop-1`` of a :func:`payload` (checked arguments; worker side)."""
+    if engine == "vectorized":
+        cp = work if isinstance(work, CompiledPlan) else compile_plan(work)
+        return _vectorized_chunk(cp, seed, start, stop)
+    if isinstance(work, CompiledPlan):
+        raise SimulationError("engine", engine, "needs the plan, not its compiled arrays")
+    return _des_chunk(work, seed, start, stop, link, trace)
+
+
+def simulate_chunk(plan: Plan, seed: int, start: int, stop: int, link: str = "mean",
+                   engine: str = "auto", trace: bool = False) -> ChunkResult:
+    """Simulate replications ``start..stop-1`` of a plan (the low-level chunk API).
+
+    Parameters
+    ----------
+    plan : Plan
+        Planned (:func:`aoi_des.plan`) or synthetic.
+    seed : int
+        Root seed, ``>= 0``.
+    start, stop : int
+        Replication indices ``start <= r < stop``, ``0 <= start <= stop``.
+    link : {"mean", "los-nlos", "los-nlos-shadowing"}
+        BS link model (see :mod:`aoi_des.engines.des`).
+    engine : {"auto", "des", "vectorized"}
+        See :func:`resolve_engine`.
+    trace : bool
+        Keep each replication's :class:`~aoi_des.engines.des.Trace` (SimPy only).
+
+    Returns
+    -------
+    ChunkResult
+        Identical for any split of the index range into chunks.
+
+    Raises
+    ------
+    SimulationError
+        On a bad argument (one line naming it).
+    """
+    seed = check_integer("seed", seed, minimum=0)
+    start = check_integer("start", start, minimum=0)
+    stop = check_integer("stop", stop, minimum=start)
+    eng = resolve_engine(engine, link, trace)
+    return run_chunk(payload(plan, eng, link), seed, start, stop, link, eng, bool(trace))

@@ -1,0 +1,211 @@
+"""Where chunks of replications run: in-process, loky worker processes, or a Dask cluster.
+
+A :class:`Backend` maps a function over tasks and yields the results as
+they complete (unordered); the replication driver
+(:mod:`aoi_des.experiments.replications`) sizes the chunks from the
+backend's chunk durations and its number of workers. :func:`open_backend`
+is a context manager: it starts the loky pool or connects to (or starts) a
+Dask cluster, probes the Dask workers' versions, and shuts everything down
+on exit.
+
+Dask is an optional extra: ``dask.distributed`` is imported only when a
+Dask backend is opened.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import platform
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import joblib
+
+from aoi_des.errors import SimulationError, choice_error
+from aoi_des.experiments.versions import code_versions
+
+__all__ = ["BACKENDS", "CHUNK_SECONDS", "Backend", "open_backend", "probe_versions",
+           "resolve_jobs"]
+
+BACKENDS = ("loky", "dask")
+"""Parallel backends (``n_jobs = 1`` with loky runs in-process)."""
+
+#: Chunk durations [s]: at least ``min`` (dispatch and, for campaigns, commit
+#: overhead stay small), at most ``target`` (progress and load balance).
+CHUNK_SECONDS = {"serial": {"min": 0.02, "target": 1.0},
+                 "loky": {"min": 0.02, "target": 0.5},
+                 "dask": {"min": 0.5, "target": 2.0}}
+DASK_CONNECT_TIMEOUT_S = 5.0
+DASK_PROBE_TIMEOUT_S = 20.0
+
+
+@dataclass
+class Backend:
+    """A place to run chunks.
+
+    Attributes
+    ----------
+    name : str
+        ``"serial"`` (in-process), ``"loky"`` or ``"dask"``.
+    workers : int
+        Worker processes (1 for serial).
+    chunk_min_s, chunk_target_s : float
+        Shortest and longest chunk wanted [s].
+    """
+
+    name: str
+    workers: int
+    chunk_min_s: float
+    chunk_target_s: float
+    client: Any = None
+    _parallel: Any = field(default=None, repr=False)
+
+    @property
+    def parallel(self) -> bool:
+        """Whether tasks leave the process."""
+        return self.name != "serial"
+
+    def map(self, func: Callable[..., Any], tasks: Sequence[tuple[Any, ...]]) -> Iterator[Any]:
+        """``func(*task)`` for every task, results in completion order."""
+        if not self.parallel or len(tasks) <= 1:
+            return (func(*t) for t in tasks)
+        if self._parallel is None:
+            # One pool for the whole run: workers stay up between rounds.
+            n = -1 if self.name == "dask" else self.workers
+            backend = None if self.name == "dask" else "loky"
+            self._parallel = joblib.Parallel(n_jobs=n, backend=backend,
+                                             return_as="generator_unordered")
+            self._parallel.__enter__()
+        return iter(self._parallel(joblib.delayed(func)(*t) for t in tasks))
+
+    def close(self) -> None:
+        """Release the worker pool (loky keeps its processes for reuse by later runs)."""
+        if self._parallel is not None:
+            self._parallel.__exit__(None, None, None)
+            self._parallel = None
+
+
+def resolve_jobs(n_jobs: Any) -> int:
+    """Worker count of ``n_jobs`` (``-1`` or None: every core)."""
+    if n_jobs is None or (isinstance(n_jobs, int) and not isinstance(n_jobs, bool)
+                          and n_jobs == -1):
+        return max(1, int(joblib.cpu_count()))
+    if isinstance(n_jobs, bool) or not isinstance(n_jobs, int) or n_jobs < 1:
+        raise SimulationError("n_jobs", n_jobs, "must be an integer >= 1 (or -1 for all cores)")
+    return n_jobs
+
+
+def _chunk_seconds(name: str) -> tuple[float, float]:
+    c = CHUNK_SECONDS[name]
+    return c["min"], c["target"]
+
+
+@contextlib.contextmanager
+def open_backend(name: str = "loky", n_jobs: Any = -1, scheduler_address: str | None = None
+                 ) -> Iterator[Backend]:
+    """Open a backend for the duration of a ``with`` block.
+
+    Parameters
+    ----------
+    name : {"loky", "dask"}
+        ``loky`` with one job runs in-process (``Backend.name == "serial"``).
+    n_jobs : int, optional
+        Worker processes (``-1``: every core); for Dask the size of a local
+        cluster (ignored with ``scheduler_address``).
+    scheduler_address : str, optional
+        ``tcp://host:port`` of a running Dask scheduler.
+
+    Raises
+    ------
+    SimulationError
+        A bad name or job count, Dask not installed, an unreachable or
+        mismatched cluster (one line each).
+    """
+    if name not in BACKENDS:
+        raise choice_error(SimulationError, "backend", name, BACKENDS, "backend")
+    if scheduler_address is not None and name != "dask":
+        raise SimulationError("scheduler_address", scheduler_address, "needs backend 'dask'")
+    jobs = resolve_jobs(n_jobs)
+    if name == "dask":
+        with _dask(jobs, scheduler_address) as be:
+            try:
+                yield be
+            finally:
+                be.close()
+        return
+    kind = "loky" if jobs > 1 else "serial"
+    be = Backend(kind, jobs, *_chunk_seconds(kind))
+    try:
+        yield be
+    finally:
+        be.close()
+
+
+@contextlib.contextmanager
+def _dask(n_jobs: int, address: str | None) -> Iterator[Backend]:
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        raise SimulationError("backend", "dask", "needs dask.distributed: pip install "
+                              "'aoi-des[dask]'") from None
+    cluster = None
+    client = None
+    try:
+        if address is None:
+            try:
+                cluster = LocalCluster(n_workers=n_jobs, threads_per_worker=1, processes=True,
+                                       host="127.0.0.1", dashboard_address=None,
+                                       silence_logs=logging.ERROR)
+                client = Client(cluster, timeout=f"{DASK_CONNECT_TIMEOUT_S}s")
+            except Exception as e:
+                raise SimulationError("n_jobs", n_jobs, f"cannot start a local Dask cluster of "
+                                      f"that many workers on 127.0.0.1: {type(e).__name__}: "
+                                      f"{e}") from None
+        else:
+            try:
+                client = Client(address, timeout=f"{DASK_CONNECT_TIMEOUT_S}s")
+            except (OSError, TimeoutError, ValueError) as e:
+                raise SimulationError("scheduler_address", address,
+                                      f"no Dask scheduler answered within "
+                                      f"{DASK_CONNECT_TIMEOUT_S:g} s ({e})") from None
+        _probe(client, address or "the local cluster")
+        workers = max(1, sum(client.nthreads().values()))
+        with joblib.parallel_config(backend="dask"):
+            yield Backend("dask", workers, *_chunk_seconds("dask"), client=client)
+    finally:
+        if client is not None:
+            with contextlib.suppress(Exception):
+                client.close(timeout=5)
+        if cluster is not None:
+            with contextlib.suppress(Exception):
+                cluster.close(timeout=5)
+
+
+def probe_versions() -> dict[str, str]:
+    """Run on a Dask worker: the versions it would compute with."""
+    return {**code_versions(), "python_version": platform.python_version()}
+
+
+def _probe(client: Any, where: str) -> None:
+    """One small timed task: the workers import aoi_des and report their versions."""
+    field_ = "scheduler_address" if where != "the local cluster" else "backend"
+    value = where if field_ == "scheduler_address" else "dask"
+    try:
+        fut = client.submit(probe_versions, pure=False)
+        remote = fut.result(timeout=DASK_PROBE_TIMEOUT_S)
+    except TimeoutError:
+        raise SimulationError(field_, value, f"no Dask worker answered a probe task within "
+                              f"{DASK_PROBE_TIMEOUT_S:g} s (does the cluster have "
+                              "workers?)") from None
+    except Exception as e:
+        raise SimulationError(field_, value, f"the probe task failed on the Dask workers (can "
+                              f"they import aoi_des?): {type(e).__name__}: {e}") from None
+    local = code_versions()
+    diff = [f"{k} {remote.get(k)!s:.12} (workers) != {v:.12} (client)"
+            for k, v in local.items() if remote.get(k) != v]
+    if diff:
+        raise SimulationError(field_, value, "the Dask workers run other code: "
+                              + "; ".join(diff))
+

@@ -1,0 +1,257 @@
+"""Estimates, paired differences and the one stopping rule of the package.
+
+Every Monte Carlo figure of aoi-des -- ``simulate``, a campaign's summary,
+the benchmark -- comes from these functions, so the same sample gives the
+same mean, interval and stopping point wherever it is summarized.
+
+Intervals
+---------
+:func:`estimate` gives the sample mean, the sample standard deviation
+(``ddof = 1``) and the two-sided Student-t interval
+``mean -+ t_{(1+c)/2, n-1} s / sqrt(n)``; :func:`paired_difference` the same
+for ``a - b`` over paired replications (common random numbers: replication
+``r`` of every policy reads the same streams). The t quantile is
+:func:`scipy.special.stdtrit`, the inverse of Student's t distribution
+function, the same numbers as ``scipy.stats.t.ppf`` without the cost of
+importing ``scipy.stats``.
+
+Stopping
+--------
+:class:`Replications` is the rule: a fixed count, or sequential stopping on
+the relative half-width of the mean total AoI. The rule is judged at
+checkpoints ``c_0 = min, c_1, ...`` on the replications ``0..c-1`` only (the
+contiguous prefix of indices), so the completion order of parallel chunks
+cannot bias the stopping point and a resumed run stops where an
+uninterrupted one does. After a checkpoint ``c`` with worst relative
+half-width ``h`` above the target, the next is the projected need
+``1.2 c (h / target)^2``, at least ``c + batch``, at most ``4 c`` and
+``max``. A group of members judged together (the policies of one parameter
+point, which share replication indices) stops when every member meets the
+target: their paired differences then use every replication.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.special import stdtrit
+
+from aoi_des.errors import SimulationError
+
+__all__ = ["Estimate", "Replications", "estimate", "paired_difference", "t_quantile"]
+
+#: Growth factor on the projected need at a failed checkpoint (overshoot a little
+#: rather than stop at many checkpoints).
+NEED_FACTOR = 1.2
+#: A checkpoint is at most this many times the previous one.
+MAX_GROWTH = 4
+
+
+def t_quantile(confidence: float, n: int) -> float:
+    """Two-sided Student-t factor ``t_{(1 + confidence)/2, n - 1}`` [-] (``n >= 2``)."""
+    return float(stdtrit(n - 1, 0.5 + confidence / 2.0))
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """Sample mean with its t-based confidence interval.
+
+    Attributes
+    ----------
+    n : int
+        Sample size.
+    mean, std : float
+        Sample mean and standard deviation (``ddof=1``; NaN when ``n < 2``).
+    se : float
+        Standard error ``std / sqrt(n)``.
+    ci_low, ci_high : float
+        ``mean -+ half_width``.
+    half_width : float
+        ``t_{(1+confidence)/2, n-1} se``.
+    confidence : float
+        Two-sided level of the interval.
+    """
+
+    n: int
+    mean: float
+    std: float
+    se: float
+    ci_low: float
+    ci_high: float
+    half_width: float
+    confidence: float = 0.95
+
+    @property
+    def relative_half_width(self) -> float:
+        """``half_width / |mean|`` (inf when the mean is 0 and the width is not)."""
+        if self.mean == 0:
+            return math.inf if self.half_width != 0 else 0.0
+        return abs(self.half_width / self.mean)
+
+    def deviation_se(self, expected: float) -> float:
+        """``(mean - expected) / se``; 0 or +-inf when ``se == 0``."""
+        diff = self.mean - expected
+        if self.se > 0:
+            return diff / self.se
+        if abs(diff) <= 1e-9 * max(1.0, abs(expected)):
+            return 0.0
+        return math.copysign(math.inf, diff)
+
+    def record(self) -> dict[str, Any]:
+        """The columns of a summary table: ``replications``, ``mean``, ..., ``confidence``."""
+        return {"replications": self.n, "mean": self.mean, "std": self.std, "se": self.se,
+                "ci_low": self.ci_low, "ci_high": self.ci_high,
+                "half_width": self.half_width, "relative_half_width": self.relative_half_width,
+                "confidence": self.confidence}
+
+
+def _check_confidence(confidence: float) -> float:
+    if isinstance(confidence, bool) or not isinstance(confidence, int | float) \
+            or not 0.0 < confidence < 1.0:
+        raise SimulationError("confidence", confidence, "must be in (0, 1)")
+    return float(confidence)
+
+
+def estimate(values: Any, confidence: float = 0.95) -> Estimate:
+    """Mean, standard deviation and t-based CI of a sample.
+
+    Parameters
+    ----------
+    values : array_like, shape (n,)
+        The sample (e.g. per-replication total AoI [slots]).
+    confidence : float
+        Two-sided level of the interval, in (0, 1).
+
+    Returns
+    -------
+    Estimate
+        NaN spread and interval for fewer than two values.
+    """
+    confidence = _check_confidence(confidence)
+    x = np.asarray(values, dtype=np.float64).reshape(-1)
+    n = int(x.size)
+    nan = math.nan
+    if n == 0:
+        return Estimate(0, nan, nan, nan, nan, nan, nan, confidence)
+    mean = float(np.mean(x))
+    if n < 2:
+        return Estimate(n, mean, nan, nan, nan, nan, nan, confidence)
+    std = float(np.std(x, ddof=1))
+    se = std / math.sqrt(n)
+    hw = t_quantile(confidence, n) * se
+    return Estimate(n, mean, std, se, mean - hw, mean + hw, hw, confidence)
+
+
+def paired_difference(a: Any, b: Any, confidence: float = 0.95) -> Estimate:
+    """Estimate of ``E[a - b]`` from paired samples (same replication indices).
+
+    With common random numbers the pairs are positively correlated and the
+    interval of the difference is much narrower than that of two
+    independent means.
+
+    Parameters
+    ----------
+    a, b : array_like, shape (n,)
+        Paired per-replication values (e.g. total AoI of two policies) [slots].
+    """
+    xa = np.asarray(a)
+    xb = np.asarray(b)
+    if xa.shape != xb.shape:
+        raise SimulationError("b", xb.shape, f"must have the shape of a, {xa.shape}")
+    if xa.dtype.kind in "iu" and xb.dtype.kind in "iu":
+        diff = xa.astype(np.int64) - xb.astype(np.int64)  # exact before the float mean
+    else:
+        diff = xa.astype(float) - xb.astype(float)
+    return estimate(diff, confidence)
+
+
+@dataclass(frozen=True)
+class Replications:
+    """How many replications a parameter point gets (see the module docstring).
+
+    Either a fixed ``count``, or sequential stopping: replications in index
+    order until the ``confidence`` CI half-width of the mean total AoI of
+    every member is at most ``relative_half_width`` times its absolute
+    value, with at least ``min`` and at most ``max`` replications, judged
+    at checkpoints at least ``batch`` apart. Keep ``min`` large enough for
+    rare failed updates to show up: at high ``p_th`` most replications are
+    identical, and a sample without a single failure has a zero-width CI.
+    Callers validate their own parameters (and name them) before building one.
+    """
+
+    count: int | None = None
+    relative_half_width: float | None = None
+    min: int = 100
+    max: int = 100
+    batch: int = 100
+    confidence: float = 0.95
+
+    @property
+    def sequential(self) -> bool:
+        """Stopping on the precision (not a fixed count)."""
+        return self.relative_half_width is not None
+
+    def record(self) -> dict[str, Any]:
+        """The rule as a plain dict (campaign definitions, result metadata)."""
+        return dataclasses.asdict(self)
+
+    def first_checkpoint(self) -> int:
+        """The first replication count at which the rule is judged."""
+        return int(self.min if self.sequential else self.count or 0)
+
+    def judge(self, samples: Sequence[Any]) -> tuple[bool, bool, int]:
+        """Judge the rule at the checkpoint ``c = len(samples[k])`` (equal for every member).
+
+        Parameters
+        ----------
+        samples : sequence of array_like
+            Per member, the total AoI of replications ``0..c-1`` [slots].
+
+        Returns
+        -------
+        stop, target_met, next_checkpoint : bool, bool, int
+            ``next_checkpoint`` is ``c`` when stopping.
+        """
+        c = int(len(samples[0])) if samples else 0
+        if not self.sequential:
+            count = int(self.count or 0)
+            return c >= count, True, max(c, count)
+        target = float(self.relative_half_width or 0.0)
+        widths = [estimate(x, self.confidence).relative_half_width for x in samples]
+        worst = max((w if math.isfinite(w) else math.inf for w in widths), default=math.inf)
+        if c >= self.min and worst <= target:
+            return True, True, c
+        if c >= self.max:
+            return True, False, c
+        need = NEED_FACTOR * c * (worst / target) ** 2 if math.isfinite(worst) \
+            else MAX_GROWTH * c
+        nxt = max(c + self.batch, min(MAX_GROWTH * c, math.ceil(need)))
+        return False, False, int(min(self.max, max(nxt, self.min)))
+
+    def replay(self, prefixes: Sequence[Any]) -> tuple[bool, bool, int]:
+        """Replay the checkpoints on stored prefixes: ``(done, target_met, n)``.
+
+        Parameters
+        ----------
+        prefixes : sequence of array_like
+            Per member, the total AoI of the stored contiguous prefix
+            ``0..m-1`` of replications (the shortest member bounds the replay).
+
+        Returns
+        -------
+        done, target_met, n
+            ``n`` is the final count when done, else the next checkpoint to reach.
+        """
+        have = min((len(p) for p in prefixes), default=0)
+        c = self.first_checkpoint()
+        while c <= have:
+            stop, met, nxt = self.judge([np.asarray(p)[:c] for p in prefixes])
+            if stop:
+                return True, met, c
+            c = nxt
+        return False, False, c
