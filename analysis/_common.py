@@ -66,7 +66,7 @@ def campaign_summary(name: str, store: str | None, out: Path, quick: bool,
     ``--quick`` mode, into ``out/<name>_quick.sqlite``); re-running resumes.
     """
     from aoi_des.experiments.campaign import load_campaign
-    from aoi_des.experiments.runner import campaign_summary as summary
+    from aoi_des.experiments.reports import campaign_summary as summary
     from aoi_des.experiments.runner import run_campaign
 
     if store is not None and Path(store).exists():

@@ -45,9 +45,10 @@ __version__ = "0.1.0"
 _LAZY = {
     "load_campaign": "experiments.campaign",
     "run_campaign": "experiments.runner",
-    "campaign_status": "experiments.runner",
-    "campaign_summary": "experiments.runner",
-    "export": "experiments.runner",
+    "campaign_status": "experiments.reports",
+    "campaign_summary": "experiments.reports",
+    "campaign_paired": "experiments.reports",
+    "export": "experiments.reports",
 }
 
 
@@ -84,6 +85,7 @@ __all__ = [
     "__version__",
     "average_gain",
     "bundled_names",
+    "campaign_paired",
     "campaign_status",
     "campaign_summary",
     "expected_aoi_path",

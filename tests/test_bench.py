@@ -31,7 +31,7 @@ from aoi_des.engines import des
 from aoi_des.cli.main import main
 from aoi_des.cli.bench import table
 from aoi_des.config.schema import scenario_from_dict
-from aoi_des.experiments.montecarlo import replication_streams
+from aoi_des.engines.streams import replication_streams
 from aoi_des.planning.schedule import Cycle, Plan
 
 T0 = 2  # the paper scenario's attempt_slots t0

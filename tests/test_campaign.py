@@ -19,15 +19,11 @@ import numpy as np
 import pytest
 
 from aoi_des.cli import main as cli
-from aoi_des.experiments.campaign import (
-    CampaignError,
-    bundled_campaigns,
-    campaign_from_dict,
-    expand_values,
-    load_campaign,
-)
-from aoi_des.errors import AoiDesError, UnknownKeyError
-from aoi_des.experiments.runner import campaign_status, campaign_summary, replications_frame, run_campaign
+from aoi_des.errors import AoiDesError, CampaignError, UnknownKeyError
+from aoi_des.experiments.campaign import bundled_campaigns, campaign_from_dict, load_campaign
+from aoi_des.experiments.grid import expand_values
+from aoi_des.experiments.reports import campaign_status, campaign_summary, replications_frame
+from aoi_des.experiments.runner import run_campaign
 
 BASE: dict[str, Any] = {
     "scenario": "paper",
@@ -174,7 +170,7 @@ def test_unknown_keys_are_rejected_with_the_closest_key(d: dict[str, Any], key: 
 
 
 @pytest.mark.parametrize("d, fragment", [
-    (doc(grid={"sensing.p_th": []}), "grid.sensing.p_th: empty list"),
+    (doc(grid={"sensing.p_th": []}), "grid.sensing.p_th = []: empty list"),
     (doc(), "the campaign has no points"),
     (doc(grid={}), "the campaign has no points"),
     (doc(grid={"sensing.p_th": [0.9, 0.9]}), "appears twice"),
@@ -414,13 +410,13 @@ def test_cli_show(capsys: pytest.CaptureFixture[str]) -> None:
     (["campaign", "run", "quick_campaign", "--store", "{tmp}/x.sqlite", "--jobs", "0"],
      "--jobs 0"),
     (["campaign", "run", "quick_campaign", "--store", "{tmp}/x.sqlite",
-      "--scheduler-address", "tcp://127.0.0.1:1"], "needs --backend dask"),
+      "--scheduler-address", "tcp://127.0.0.1:1"], "needs --backend 'dask'"),
     (["campaign", "status", "--store", "{tmp}/missing.sqlite"], "no such file"),
     (["campaign", "summary", "--store", "{tmp}/notastore.txt"], "not a campaign store"),
     (["campaign", "export", "--store", "{tmp}/missing.sqlite", "--format", "csv", "--out",
       "{tmp}/o.csv"], "no such file"),
     (["campaign", "run", "{tmp}/bad.toml", "--store", "{tmp}/x.sqlite"],
-     "policies: unknown policy 'dpp'"),
+     "policies = 'dpp': unknown policy"),
 ])
 def test_cli_bad_input_exit_2_one_line(argv: list[str], fragment: str, tmp_path: Path,
                                        capsys: pytest.CaptureFixture[str]) -> None:
@@ -444,4 +440,4 @@ def test_cli_summary_bad_reference(quick_store: Path, capsys: pytest.CaptureFixt
                                    ) -> None:
     assert cli.main(["campaign", "summary", "--store", str(quick_store), "--reference",
                      "random"]) == 2
-    assert "not a policy of this campaign" in capsys.readouterr().err
+    assert "--reference 'random': unknown policy of this campaign" in capsys.readouterr().err

@@ -15,10 +15,11 @@ import pytest
 
 from aoi_des.cli import main as cli
 
-from aoi_des.experiments import runner
-from aoi_des.experiments.campaign import load_campaign
 from aoi_des.errors import AoiDesError
-from aoi_des.experiments.runner import replications_frame, run_campaign
+from aoi_des.experiments import backends
+from aoi_des.experiments.campaign import load_campaign
+from aoi_des.experiments.reports import replications_frame
+from aoi_des.experiments.runner import run_campaign
 from aoi_des.experiments.store import open_store
 
 pytest.importorskip("dask.distributed")
@@ -62,19 +63,21 @@ def test_unreachable_scheduler_is_a_clear_error_within_seconds(tmp_path: Path) -
     assert elapsed < 15
     msg = str(ei.value)
     assert "\n" not in msg
-    assert msg.startswith("cannot reach the Dask scheduler at 'tcp://127.0.0.1:1'")
+    assert msg.startswith("scheduler_address = 'tcp://127.0.0.1:1': no Dask scheduler "
+                          "answered within")
     assert not store.exists()  # nothing created for a run that never started
 
 
 def test_unreachable_scheduler_cli_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str],
                                           monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(runner, "DASK_CONNECT_TIMEOUT_S", 2.0)
+    monkeypatch.setattr(backends, "DASK_CONNECT_TIMEOUT_S", 2.0)
     t0 = time.monotonic()
     assert cli.main(["campaign", "run", "quick_campaign", "--store", str(tmp_path / "s.sqlite"),
                      "--backend", "dask", "--scheduler-address", "tcp://127.0.0.1:1"]) == 2
     assert time.monotonic() - t0 < 15
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "cannot reach the Dask scheduler" in err
+    assert err.count("\n") == 1 and "--scheduler-address 'tcp://127.0.0.1:1': no Dask " \
+        "scheduler answered" in err
 
 
 @pytest.fixture(scope="module")
@@ -91,8 +94,8 @@ def cluster() -> Any:
 
 def test_version_mismatch_with_the_workers_is_refused(tmp_path: Path, cluster: Any,
                                                       monkeypatch: pytest.MonkeyPatch) -> None:
-    real = runner.code_versions()
-    monkeypatch.setattr(runner, "code_versions", lambda: {**real, "source_hash": "f" * 64})
+    real = backends.code_versions()
+    monkeypatch.setattr(backends, "code_versions", lambda: {**real, "source_hash": "f" * 64})
     with pytest.raises(AoiDesError, match="run other code: source_hash") as ei:
         run_campaign(load_campaign("quick_campaign", SMALL), tmp_path / "s.sqlite",
                      backend="dask", scheduler_address=cluster.scheduler_address,
@@ -105,7 +108,7 @@ def test_probe_failure_on_the_workers_is_reported(tmp_path: Path, cluster: Any,
     def broken() -> dict[str, str]:
         raise ImportError("No module named 'aoi_des'")
 
-    monkeypatch.setattr(runner, "probe_versions", broken)
+    monkeypatch.setattr(backends, "probe_versions", broken)
     with pytest.raises(AoiDesError, match=r"probe task failed .* ImportError"):
         run_campaign(load_campaign("quick_campaign", SMALL), tmp_path / "s.sqlite",
                      backend="dask", scheduler_address=cluster.scheduler_address,
@@ -116,5 +119,5 @@ def test_probe_reports_versions(cluster: Any) -> None:
     from dask.distributed import Client
 
     with Client(cluster.scheduler_address, timeout="5s") as client:
-        remote = client.submit(runner.probe_versions, pure=False).result(timeout=20)
-    assert {k: remote[k] for k in runner.code_versions()} == runner.code_versions()
+        remote = client.submit(backends.probe_versions, pure=False).result(timeout=20)
+    assert {k: remote[k] for k in backends.code_versions()} == backends.code_versions()

@@ -29,7 +29,8 @@ from aoi_des.engines import des
 from aoi_des.engines import vectorized
 from aoi_des.model import channel as ch
 from aoi_des.config.schema import scenario_from_dict
-from aoi_des.experiments.montecarlo import replication_streams, simulate_chunk
+from aoi_des.engines.chunk import simulate_chunk
+from aoi_des.engines.streams import replication_streams
 from aoi_des.planning.schedule import Cycle, Plan
 
 T0 = 2  # the paper scenario's attempt_slots t0

@@ -1,4 +1,4 @@
-"""Tests of the Monte Carlo runner (aoi_des.montecarlo).
+"""Tests of the Monte Carlo layer (aoi_des.experiments.montecarlo, .stats; aoi_des.engines.streams, .chunk).
 
 Kinds:
 
@@ -34,18 +34,14 @@ from scipy import stats
 
 import aoi_des
 from aoi_des.model import aoi
-from aoi_des.experiments import montecarlo
 from aoi_des.errors import AoiDesError
 from aoi_des.config.schema import scenario_from_dict
-from aoi_des.experiments.montecarlo import (
-    SimulationError,
-    estimate,
-    paired_difference,
-    replication_streams,
-    sensing_uniforms,
-    simulate,
-    simulate_chunk,
-)
+from aoi_des.engines.chunk import ChunkResult, simulate_chunk
+from aoi_des.engines import streams
+from aoi_des.engines.streams import replication_streams, sensing_uniforms
+from aoi_des.errors import SimulationError
+from aoi_des.experiments.montecarlo import simulate
+from aoi_des.experiments.stats import Replications, estimate, paired_difference
 from aoi_des.planning.schedule import Cycle, Plan
 
 T0 = 2  # the paper scenario's attempt_slots t0
@@ -125,7 +121,7 @@ def test_replication_streams_are_the_documented_generators() -> None:
     ref_c = np.random.Generator(np.random.PCG64(np.random.SeedSequence(42, spawn_key=(17, 1))))
     assert s.random(5).tolist() == ref_s.random(5).tolist()
     assert c.random(5).tolist() == ref_c.random(5).tolist()
-    (only,) = replication_streams(42, 17, (montecarlo.CHANNEL_STREAM,))
+    (only,) = replication_streams(42, 17, (streams.CHANNEL_STREAM,))
     assert only.random(3).tolist() == replication_streams(42, 17)[1].random(3).tolist()
 
 
@@ -140,9 +136,9 @@ def test_emulated_streams_are_bit_identical_to_numpy(seed: int, stream: int) -> 
 
 
 def test_emulated_streams_across_blocks() -> None:
-    n = montecarlo._EMULATION_BLOCK + 5   # crosses a block boundary
+    n = streams._EMULATION_BLOCK + 5   # crosses a block boundary
     a = sensing_uniforms(7, 3, 3 + n, 3, method="emulated")
-    for k in (0, n // 2, montecarlo._EMULATION_BLOCK - 1, montecarlo._EMULATION_BLOCK, n - 1):
+    for k in (0, n // 2, streams._EMULATION_BLOCK - 1, streams._EMULATION_BLOCK, n - 1):
         ref = replication_streams(7, 3 + k)[0].random(3)
         np.testing.assert_array_equal(a[k], ref)
 
@@ -154,7 +150,7 @@ FIELDS = ("replication", "total_aoi", "task_aoi", "peak_aoi", "attempted", "succ
           "delivered")
 
 
-def assert_chunks_equal(a: montecarlo.ChunkResult, b: montecarlo.ChunkResult) -> None:
+def assert_chunks_equal(a: ChunkResult, b: ChunkResult) -> None:
     for f in FIELDS:
         np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
 
@@ -162,7 +158,7 @@ def assert_chunks_equal(a: montecarlo.ChunkResult, b: montecarlo.ChunkResult) ->
 def test_chunks_are_seeded_by_index() -> None:
     plan = periodic_plan(12, 3, 2, 0.4, 30)
     whole = simulate_chunk(plan, 5, 0, 500)
-    parts = montecarlo.ChunkResult.concat([simulate_chunk(plan, 5, a, min(a + 77, 500))
+    parts = ChunkResult.concat([simulate_chunk(plan, 5, a, min(a + 77, 500))
                                            for a in range(0, 500, 77)][::-1])
     assert_chunks_equal(whole, parts)
     assert_chunks_equal(simulate_chunk(plan, 5, 200, 260), simulate_chunk(plan, 5, 200, 260))
@@ -217,7 +213,7 @@ def test_small_scenarios_match_exact_and_show_where_the_approximation_breaks(
         min_p = min(c.success_probability for c in plan.cycles)
         rel = (row.expected_approx - row.expected_exact) / row.expected_exact
         lines.append(f"{p_th:<6} {min_p:.4f}  {rel:+.3e}            {d.mean:+.4g} "
-                     f"[{d.ci95_low:+.4g}, {d.ci95_high:+.4g}]  {row.dev_exact_se:+.2f}")
+                     f"[{d.ci_low:+.4g}, {d.ci_high:+.4g}]  {row.dev_exact_se:+.2f}")
         if p_th <= 0.9:
             # Breakdown: the approximation lies far above the simulated mean.
             assert row.dev_approx_se < -z999(n), p_th
@@ -271,11 +267,15 @@ def test_sequential_stopping_judged_on_the_prefix() -> None:
     res = simulate(plan.scenario, n_jobs=1, **kw)
     n = int(res.summary.replications.iloc[0])
     totals = res.replications.total_aoi.to_numpy()
-    assert totals.size == n and res.summary.rel_half_width.iloc[0] <= 0.005
+    assert totals.size == n and res.summary.relative_half_width.iloc[0] <= 0.005
     # Replay the batch schedule: n is the first boundary whose prefix meets the target.
+    rule = Replications(None, 0.005, 100, 200_000, 100)
     m = 100
-    while estimate(totals[:m]).rel_half_width > 0.005:
-        m = montecarlo._next_batch(m, estimate(totals[:m]).rel_half_width, 0.005, 200_000)
+    while True:
+        stop, _, nxt = rule.judge([totals[:m]])
+        if stop:
+            break
+        m = nxt
         assert m <= n
     assert m == n and n > 100
     # Same stopping point and data for another worker count and chunk size.
@@ -283,7 +283,7 @@ def test_sequential_stopping_judged_on_the_prefix() -> None:
     pd.testing.assert_frame_equal(res.replications, other.replications)
     capped = simulate(plan.scenario, n_jobs=1, **{**kw, "max_replications": 300})
     assert capped.summary.replications.iloc[0] == 300
-    assert capped.summary.rel_half_width.iloc[0] > 0.005
+    assert capped.summary.relative_half_width.iloc[0] > 0.005
 
 
 def test_sequential_stopping_waits_for_every_policy() -> None:
@@ -292,7 +292,7 @@ def test_sequential_stopping_waits_for_every_policy() -> None:
     calm = Plan(noisy.scenario, "sequence", calm_cycles)
     res = simulate(noisy.scenario, ["calm", "noisy"], plans={"calm": calm, "noisy": noisy},
                    seed=1, target_rel_halfwidth=0.004, n_jobs=1)
-    rel = res.summary.set_index("policy").rel_half_width
+    rel = res.summary.set_index("policy").relative_half_width
     assert (rel <= 0.004).all()
     # The calm plan alone would have stopped earlier.
     alone = simulate(noisy.scenario, "calm", plans={"calm": calm}, seed=1,
@@ -311,31 +311,37 @@ def test_result_tables_json_and_files(small_plans, tmp_path) -> None:
     assert list(res.plan) == ["dp", "greedy", "random"]
     assert res.plan["random"].seed == 4
     assert list(res.replications.columns) == [
-        "policy", "replication", "total_aoi", "aoi_near", "aoi_far", "attempted",
-        "successful", "delivered", "peak_near", "peak_far"]
+        "policy", "replication", "total_aoi", "task_aoi_near", "task_aoi_far",
+        "peak_aoi_near", "peak_aoi_far", "attempted", "successful", "delivered"]
     assert len(res.replications) == 1500
     assert (res.replications.total_aoi
-            == res.replications.aoi_near + res.replications.aoi_far).all()
+            == res.replications.task_aoi_near + res.replications.task_aoi_far).all()
     assert list(res.summary.columns) == [
-        "policy", "replications", "mean", "std", "ci95_low", "ci95_high", "half_width",
-        "rel_half_width", "expected_exact", "expected_approx", "dev_exact_se", "dev_approx_se"]
-    assert list(res.paired.columns) == ["policy_a", "policy_b", "mean_diff", "ci95_low",
-                                        "ci95_high", "replications"]
+        "policy", "replications", "mean", "std", "se", "ci_low", "ci_high", "half_width",
+        "relative_half_width", "confidence", "target_met", "expected_exact", "expected_approx",
+        "dev_exact_se", "dev_approx_se"]
+    assert list(res.paired.columns) == ["policy_a", "policy_b", "diff_n", "diff_mean",
+                                        "diff_std", "diff_se", "diff_ci_low", "diff_ci_high",
+                                        "confidence"]
     assert res.paired[["policy_a", "policy_b"]].values.tolist() == [
         ["dp", "greedy"], ["dp", "random"], ["greedy", "random"]]
     reps = res.replications.set_index(["policy", "replication"]).total_aoi
     diff = estimate(reps["dp"].to_numpy() - reps["greedy"].to_numpy())
-    assert res.paired.mean_diff.iloc[0] == pytest.approx(diff.mean)
-    assert res.paired.ci95_low.iloc[0] == pytest.approx(diff.ci95_low)
+    assert res.paired.diff_mean.iloc[0] == diff.mean
+    assert res.paired.diff_ci_low.iloc[0] == diff.ci_low
     doc = json.loads(json.dumps(res.to_json_dict()))
     assert set(doc) >= {"policies", "paired", "seed", "engine", "link"}
-    assert set(doc["policies"]["dp"]) == {"mean", "ci95", "std", "replications",
-                                         "expected_exact", "expected_approx", "dev_exact_se",
-                                         "dev_approx_se"}
-    assert doc["policies"]["dp"]["ci95"] == [pytest.approx(res.summary.ci95_low[0]),
-                                             pytest.approx(res.summary.ci95_high[0])]
+    assert set(doc["policies"]["dp"]) == {"ci95", *res.summary.columns} - {"policy"}
+    assert doc["metadata"]["scenario"]["name"] == sc.name
+    assert doc["metadata"]["scenario"]["resolved"] == sc.to_dict()
+    assert doc["metadata"]["versions"]["aoi_des"] == aoi_des.__version__
+    assert doc["policies"]["dp"]["ci95"] == [pytest.approx(res.summary.ci_low[0]),
+                                             pytest.approx(res.summary.ci_high[0])]
     assert (doc["seed"], doc["engine"], doc["link"]) == (4, "vectorized", "mean")
     files = res.to_csv(tmp_path / "csv")
+    assert set(files) == {"replications", "summary", "task_summary", "paired"}
+    side = json.loads((tmp_path / "csv" / "replications.csv.meta.json").read_text())
+    assert (side["seed"], side["engine"], side["table"]) == (4, "vectorized", "replications")
     back = pd.read_csv(files["replications"])
     # CSV has no categorical type: the policy column comes back as strings.
     pd.testing.assert_frame_equal(back, res.replications.astype({"policy": str}),
@@ -353,8 +359,8 @@ def test_zero_cycle_plan() -> None:
         row = res.summary.iloc[0]
         assert row["mean"] == 5 * 100 * 101 // 2 == row.expected_exact
         assert row["std"] == 0 and row.dev_exact_se == 0
-        assert (res.replications.aoi_A == 5050).all()
-        assert (res.replications.peak_A == 100).all()
+        assert (res.replications.task_aoi_A == 5050).all()
+        assert (res.replications.peak_aoi_A == 100).all()
 
 
 def test_estimate_and_paired_difference() -> None:
@@ -362,7 +368,7 @@ def test_estimate_and_paired_difference() -> None:
     e = estimate(x)
     assert e.mean == 4.5 and e.std == pytest.approx(np.std(x, ddof=1))
     hw = stats.t.ppf(0.975, 9) * e.std / math.sqrt(10)
-    assert (e.ci95_low, e.ci95_high) == (pytest.approx(4.5 - hw), pytest.approx(4.5 + hw))
+    assert (e.ci_low, e.ci_high) == (pytest.approx(4.5 - hw), pytest.approx(4.5 + hw))
     assert math.isnan(estimate([3.0]).std)
     a = np.array([10, 12, 15], dtype=np.int64)
     d = paired_difference(a, a - 2)
@@ -394,7 +400,7 @@ def test_stochastic_links_end_to_end(paper_dp_8000, capsys) -> None:
         d = paired_difference(r.total_aoi.to_numpy(), m.total_aoi.to_numpy())
         base = mean.summary["mean"][0]
         lines.append(f"{link:>20}: total AoI change vs mean link {100 * d.mean / base:+.3f} % "
-                     f"[{100 * d.ci95_low / base:+.3f}, {100 * d.ci95_high / base:+.3f}] "
+                     f"[{100 * d.ci_low / base:+.3f}, {100 * d.ci_high / base:+.3f}] "
                      f"(95 % CI, paired, n = {n})")
     with capsys.disabled():
         print(f"\nStochastic links, paper scenario T = {sc.horizon_slots}, dp plan:")
@@ -460,6 +466,6 @@ def test_confidence_intervals_are_calibrated() -> None:
     covered = 0
     for seed in range(seeds):
         e = estimate(simulate_chunk(plan, 10_000 + seed, 0, n, engine="vectorized").total_aoi)
-        covered += e.ci95_low <= expected <= e.ci95_high
+        covered += e.ci_low <= expected <= e.ci_high
     # 95 % +- 3 % (the binomial sd over 1000 seeds is 0.7 %).
     assert 0.92 <= covered / seeds <= 0.98, covered / seeds

@@ -21,18 +21,15 @@ import pandas as pd
 import pytest
 
 import aoi_des
-from aoi_des.experiments import runner
-from aoi_des.experiments.campaign import Replications, campaign_from_dict, load_campaign
-from aoi_des.errors import AoiDesError
 from aoi_des.config.schema import bundled_dir
-from aoi_des.experiments.runner import (
-    campaign_status,
-    replay,
-    replications_frame,
-    run_campaign,
-    stop_rule,
-)
-from aoi_des.experiments.store import CampaignStore, StoreError, open_for_run, open_store, source_hash
+from aoi_des.errors import AoiDesError
+from aoi_des.experiments import replications, runner
+from aoi_des.experiments.campaign import campaign_from_dict, load_campaign
+from aoi_des.experiments.reports import campaign_status, replications_frame
+from aoi_des.experiments.runner import run_campaign
+from aoi_des.experiments.stats import Replications
+from aoi_des.experiments.store import CampaignStore, StoreError, open_for_run, open_store
+from aoi_des.experiments.versions import source_hash
 
 TINY: dict[str, Any] = {
     "name": "tiny",
@@ -178,11 +175,11 @@ def test_a_store_of_another_code_version_needs_force(tmp_path: Path) -> None:
     c = tiny()
     with open_for_run(path, **open_kw(c)) as st:
         st.set_meta({"source_hash": "0" * 64})
-    with pytest.raises(StoreError, match="results would mix code versions: use --force"):
+    with pytest.raises(StoreError, match="mix code versions; `force` continues anyway"):
         open_for_run(path, **open_kw(c))
     with open_for_run(path, **open_kw(c), force=True) as st:
         assert st.meta()["source_hash"] == "0" * 64  # the store keeps its origin
-    with pytest.raises(StoreError, match="use --force"):  # so every later run needs it too
+    with pytest.raises(StoreError, match="`force` continues"):  # so every later run needs it
         open_for_run(path, **open_kw(c))
     # ... nor the version number.
     with open_for_run(path, **open_kw(c), force=True) as st:
@@ -227,13 +224,13 @@ def test_resume_runs_only_what_is_missing(tmp_path: Path, monkeypatch: pytest.Mo
     assert st["counts"].get("done", 0) < 4
 
     calls: list[tuple[Any, int, int]] = []
-    orig = runner._simulate_task
+    orig = replications._chunk_task
 
     def spy(key: Any, plan: Any, seed: int, a: int, b: int, *rest: Any) -> Any:
         calls.append((key, a, b))
         return orig(key, plan, seed, a, b, *rest)
 
-    monkeypatch.setattr(runner, "_simulate_task", spy)
+    monkeypatch.setattr(replications, "_chunk_task", spy)
     rec = run_campaign(c, path, n_jobs=1, progress=False)
     assert rec.status == "complete"
     assert rec.replications_run == 240 - before
@@ -259,7 +256,7 @@ def test_sequential_stopping_resumes_to_the_same_result(tmp_path: Path,
         for (pt, pol), (n, met) in final.items():
             x = st.total_aoi(pt, pol)
             assert x.size == n  # nothing stored past the stopping point
-            assert replay(x, r) == (True, met, n)
+            assert r.replay([x]) == (True, met, n)
     # p_th = 0.5 needs more than the minimum (cv ~2.6%: about 165); 0.99 hardly varies.
     assert 100 < final[(0, "greedy")][0] < 400 and final[(0, "greedy")][1]
 
@@ -280,16 +277,16 @@ def test_stop_rule_checkpoints() -> None:
     r = Replications(None, 0.01, 10, 1000, 10)
     rng = np.random.default_rng(0)
     x = 100 + rng.normal(0, 10, 1000)  # cv 0.1: needs about (1.96 * 0.1 / 0.01)^2 = 384
-    stop, met, nxt = stop_rule(x[:10], r)
+    stop, met, nxt = r.judge([x[:10]])
     assert not stop and 20 <= nxt <= 40  # at most 4x
-    done, met, n = replay(x, r)
+    done, met, n = r.replay([x])
     assert done and met and 300 < n < 600
     # the maximum stops without meeting the target
     r2 = Replications(None, 0.001, 10, 50, 10)
-    assert replay(x, r2) == (True, False, 50)
+    assert r2.replay([x]) == (True, False, 50)
     # a fixed count is one checkpoint
-    assert replay(x[:30], Replications(30, None, 30, 30, 30)) == (True, True, 30)
-    assert replay(x[:29], Replications(30, None, 30, 30, 30)) == (False, False, 30)
+    assert Replications(30, None, 30, 30, 30).replay([x[:30]]) == (True, True, 30)
+    assert Replications(30, None, 30, 30, 30).replay([x[:29]]) == (False, False, 30)
 
 
 def test_failed_points_are_retried_on_the_next_run(tmp_path: Path,
@@ -301,7 +298,7 @@ def test_failed_points_are_retried_on_the_next_run(tmp_path: Path,
     def flaky(key: Any, scenario: Any, policy: str, seed: int) -> Any:
         if key == (1, "random"):
             raise_it = RuntimeError("planner exploded")
-            return key, None, None, runner._error_text(raise_it)
+            return key, None, None, replications.error_text(raise_it)
         return orig(key, scenario, policy, seed)
 
     with monkeypatch.context() as m:
@@ -321,14 +318,14 @@ def test_failed_points_are_retried_on_the_next_run(tmp_path: Path,
 def test_a_failing_simulation_chunk_fails_its_pair_only(tmp_path: Path,
                                                         monkeypatch: pytest.MonkeyPatch) -> None:
     c = tiny()
-    orig = runner._simulate_task
+    orig = replications._chunk_task
 
     def boom(key: Any, plan: Any, seed: int, a: int, b: int, *rest: Any) -> Any:
         if key == (0, "greedy"):
-            return key, a, b, None, 0.0, "ValueError: bad chunk"
+            return key, a, b, None, 0.0, ValueError("bad chunk")
         return orig(key, plan, seed, a, b, *rest)
 
-    monkeypatch.setattr(runner, "_simulate_task", boom)
+    monkeypatch.setattr(replications, "_chunk_task", boom)
     rec = run_campaign(c, tmp_path / "s.sqlite", n_jobs=1, progress=False)
     assert rec.pairs_failed == 1 and rec.pairs_done == 3 and rec.points_failed == 1
     assert "ValueError: bad chunk" in rec.failures[0]["error"]

@@ -576,7 +576,7 @@ def machine_info() -> dict[str, Any]:
 # 1-4: engines
 # --------------------------------------------------------------------------- #
 def _streams(start: int, n: int) -> list[np.random.Generator]:
-    from aoi_des.experiments.montecarlo import replication_streams
+    from aoi_des.engines.streams import replication_streams
 
     return [replication_streams(SEED, r, (0,))[0] for r in range(start, start + n)]
 
@@ -657,7 +657,7 @@ def _event_vs_slot(plan: Plan, s: Sizes) -> dict[str, Any]:
 
 
 def _chunk_timer(plan: Plan, n: int, engine: str) -> Callable[[], float]:
-    from aoi_des.experiments.montecarlo import simulate_chunk
+    from aoi_des.engines.chunk import simulate_chunk
 
     def run() -> float:
         t = time.perf_counter()
@@ -680,7 +680,7 @@ def _vectorized_vs_simpy(plan: Plan, s: Sizes) -> dict[str, Any]:
 
 
 def _vectorized_vs_rng_floor(plan: Plan, s: Sizes) -> dict[str, Any]:
-    from aoi_des.experiments.montecarlo import sensing_uniforms
+    from aoi_des.engines.streams import sensing_uniforms
     from aoi_des.engines.vectorized import compile_plan, simulate_uniforms
 
     cp = compile_plan(plan)
@@ -766,7 +766,7 @@ def _busy_loops(processes: int, iterations: int) -> float:
 
 _ENGINE_PROCESS = """
 import pickle, sys, time
-from aoi_des.experiments.montecarlo import simulate_chunk
+from aoi_des.engines.chunk import simulate_chunk
 with open(sys.argv[1], "rb") as f:
     plan = pickle.load(f)
 R = int(sys.argv[2])
@@ -825,7 +825,8 @@ def _scaling(one: Sequence[float], two: Sequence[float]) -> list[float]:
 
 
 def _parallel_speedup(plan: Plan, s: Sizes, tmp: Path) -> dict[str, Any]:
-    from aoi_des.experiments.montecarlo import simulate, simulate_chunk
+    from aoi_des.engines.chunk import simulate_chunk
+    from aoi_des.experiments.montecarlo import simulate
 
     t = time.perf_counter()
     simulate_chunk(plan, SEED, 0, 50, engine="des")

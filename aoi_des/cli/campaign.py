@@ -101,7 +101,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_status(args: argparse.Namespace) -> int:
-    from aoi_des.experiments.runner import campaign_status
+    from aoi_des.experiments.reports import campaign_status
 
     st = campaign_status(args.store)
     if args.json:
@@ -134,7 +134,7 @@ SUMMARY_COLUMNS = ["policy", "status", "replications", "mean", "ci_low", "ci_hig
 
 
 def cmd_summary(args: argparse.Namespace) -> int:
-    from aoi_des.experiments.runner import campaign_summary
+    from aoi_des.experiments.reports import campaign_summary
 
     df = campaign_summary(args.store, reference=args.reference or "dp")
     if args.csv:
@@ -160,7 +160,7 @@ def cmd_summary(args: argparse.Namespace) -> int:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    from aoi_des.experiments.runner import export
+    from aoi_des.experiments.reports import export
 
     n = export(args.store, args.format, args.out)
     if args.json:

@@ -11,13 +11,14 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import sys
 from collections.abc import Callable, Sequence
 from typing import Any, NoReturn
 
 import numpy as np
 
-from aoi_des.errors import AoiDesError, ScenarioError
+from aoi_des.errors import NO_VALUE, AoiDesError, FieldError, ScenarioError, format_field
 
 EXIT_USAGE = 2
 
@@ -325,6 +326,32 @@ def _missing(p: argparse.ArgumentParser) -> int:
     return EXIT_USAGE
 
 
+#: Library parameter names and the command-line flags that set them.
+FLAGS = {"n_jobs": "--jobs", "target_rel_halfwidth": "--precision", "store": "--store",
+         "store_path": "--store", "fmt": "--format", "out": "--out", "backend": "--backend",
+         "scheduler_address": "--scheduler-address", "force": "--force",
+         "reference": "--reference", "replications": "--replications",
+         "min_replications": "--min-replications", "max_replications": "--max-replications",
+         "seed": "--seed", "engine": "--engine", "link": "--link", "policy": "--policy",
+         "cycle_method": "--cycle-method", "override": "--set", "chunk_size": "--chunk-size",
+         "confidence": "--confidence", "batch": "--batch"}
+
+
+def cli_message(e: AoiDesError) -> str:
+    """The one-line text of a user error, with parameter names replaced by flags."""
+    if not isinstance(e, FieldError):
+        return str(e)
+    reason = re.sub(r"`(\w+)`", lambda m: FLAGS.get(m.group(1), m.group(1)), e.reason)
+    flag = FLAGS.get(e.field)
+    if flag is None:
+        return format_field(e.field, e.value, reason)
+    if e.value is NO_VALUE:
+        return f"{flag}: {reason}"
+    value = e.value if isinstance(e.value, int | float) and not isinstance(e.value, bool) \
+        else repr(e.value)
+    return f"{flag} {value}: {reason}"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``aoi-des`` console script."""
     ap = build_parser()
@@ -336,7 +363,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(func(args) or 0)
     except AoiDesError as e:
-        print(f"aoi-des: error: {e}", file=sys.stderr)
+        print(f"aoi-des: error: {cli_message(e)}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print("aoi-des: interrupted", file=sys.stderr)

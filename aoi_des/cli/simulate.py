@@ -45,38 +45,21 @@ def cmd_simulate(args: argparse.Namespace) -> int:
           f"link {res.link}, engine {res.engine}, seed {res.seed}, "
           f"{res.runtime_s:.2f} s simulating")
     for r in res.summary.itertuples(index=False):
-        print(f"  {r.policy:<7} total AoI {r.mean:.6g} slots, 95% CI [{r.ci95_low:.6g}, "
-              f"{r.ci95_high:.6g}] (+-{100 * r.rel_half_width:.3f}%), {r.replications} "
+        print(f"  {r.policy:<7} total AoI {r.mean:.6g} slots, 95% CI [{r.ci_low:.6g}, "
+              f"{r.ci_high:.6g}] (+-{100 * r.relative_half_width:.3f}%), {r.replications} "
               "replications")
         print(f"          expected: exact {r.expected_exact:.6g} ({r.dev_exact_se:+.2f} SE), "
               f"approx {r.expected_approx:.6g} ({r.dev_approx_se:+.2f} SE)")
     for r in res.paired.itertuples(index=False):
-        print(f"  {r.policy_a} - {r.policy_b}: {r.mean_diff:.6g} slots, 95% CI "
-              f"[{r.ci95_low:.6g}, {r.ci95_high:.6g}] (paired by replication)")
+        print(f"  {r.policy_a} - {r.policy_b}: {r.diff_mean:.6g} slots, 95% CI "
+              f"[{r.diff_ci_low:.6g}, {r.diff_ci_high:.6g}] (paired by replication)")
     if args.out:
         print(f"wrote {args.out}")
     return 0
 
 
 def _write(res: Any, out: Path) -> None:
-    suffix = out.suffix.lower()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    if suffix == ".json":
-        from aoi_des.cli.main import _jsonable
-
-        out.write_text(json.dumps(_jsonable(res.to_json_dict()), indent=2))
-    elif suffix == ".csv":
-        res.replications.to_csv(out, index=False)
-        res.summary.to_csv(out.with_name(out.stem + "_summary.csv"), index=False)
-    elif suffix == ".parquet":
-        try:
-            res.replications.to_parquet(out, index=False)
-        except ImportError:
-            raise AoiDesError("--out *.parquet needs pyarrow: pip install 'aoi-des[parquet]'") \
-                from None
-        res.summary.to_parquet(out.with_name(out.stem + "_summary.parquet"), index=False)
-    else:
-        raise AoiDesError(f"--out {str(out)!r}: use a .csv, .parquet or .json file name")
+    res.write(out, argument="--out")
 
 
 def _checked(convert: Any, ok: Any, kind: str, rule: str) -> Any:

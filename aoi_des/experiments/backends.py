@@ -126,7 +126,7 @@ def open_backend(name: str = "loky", n_jobs: Any = -1, scheduler_address: str | 
     if name not in BACKENDS:
         raise choice_error(SimulationError, "backend", name, BACKENDS, "backend")
     if scheduler_address is not None and name != "dask":
-        raise SimulationError("scheduler_address", scheduler_address, "needs backend 'dask'")
+        raise SimulationError("scheduler_address", scheduler_address, "needs `backend` 'dask'")
     jobs = resolve_jobs(n_jobs)
     if name == "dask":
         with _dask(jobs, scheduler_address) as be:

@@ -38,8 +38,6 @@ Each chunk of replications is one transaction, so a run stopped in any way
 from __future__ import annotations
 
 import datetime as _dt
-import functools
-import hashlib
 import json
 import os
 import socket
@@ -52,7 +50,8 @@ from typing import Any
 
 import numpy as np
 
-from aoi_des.errors import AoiDesError
+from aoi_des.errors import StoreError
+from aoi_des.experiments.versions import code_versions
 
 FORMAT = "aoi-des-campaign-store"
 SCHEMA_VERSION = "1"
@@ -114,49 +113,9 @@ CREATE TABLE runs (
 """
 
 
-class StoreError(AoiDesError):
-    """A store cannot be used (not a store, another campaign, another code version)."""
-
-
 def now() -> str:
     """UTC time, ISO 8601 with milliseconds."""
     return _dt.datetime.now(_dt.UTC).isoformat(timespec="milliseconds")
-
-
-def source_hash(root: Path | None = None) -> str:
-    """SHA-256 over the ``.py`` files of a package (relative paths and contents).
-
-    Without ``root``: the aoi_des package, hashed once per process -- the code
-    this process loaded, even if the files are edited while it runs.
-    """
-    if root is None:
-        return _package_source_hash()
-    h = hashlib.sha256()
-    for f in sorted(root.rglob("*.py")):
-        h.update(f.relative_to(root).as_posix().encode())
-        h.update(b"\0")
-        h.update(f.read_bytes())
-        h.update(b"\0")
-    return h.hexdigest()
-
-
-@functools.lru_cache(maxsize=1)
-def _package_source_hash() -> str:
-    return source_hash(Path(__file__).resolve().parents[1])
-
-
-def code_versions() -> dict[str, str]:
-    """Versions that must match between a store, the client and Dask workers."""
-    import simpy
-
-    from aoi_des import __version__
-
-    return {
-        "code_version": __version__,
-        "source_hash": source_hash(),
-        "numpy_version": np.__version__,
-        "simpy_version": simpy.__version__,
-    }
 
 
 def _dumps(x: Any) -> str:
@@ -180,17 +139,17 @@ def check_file(path: Path) -> str:
     if not path.exists():
         return "missing"
     if path.is_dir():
-        raise StoreError(f"store {str(path)!r} is a directory, not a campaign store file")
+        raise StoreError("store", str(path), "is a directory, not a campaign store file")
     try:
         with open(path, "rb") as f:
             head = f.read(len(SQLITE_HEADER))
     except OSError as e:
-        raise StoreError(f"store {str(path)!r} cannot be read ({e.strerror})") from None
+        raise StoreError("store", str(path), f"cannot be read ({e.strerror})") from None
     if not head:
         return "empty"
     if head != SQLITE_HEADER:
-        raise StoreError(f"{str(path)!r} is not a campaign store (not an SQLite database); "
-                         "give another --store path")
+        raise StoreError("store", str(path), "is not a campaign store (not an SQLite "
+                         "database); give another store path")
     return "sqlite"
 
 
@@ -448,7 +407,7 @@ def _connect(path: Path) -> sqlite3.Connection:
         con.execute("PRAGMA synchronous = FULL")
         con.execute("PRAGMA foreign_keys = ON")
     except sqlite3.DatabaseError as e:
-        raise StoreError(f"{str(path)!r} is not a campaign store ({e})") from None
+        raise StoreError("store", str(path), f"is not a campaign store ({e})") from None
     return con
 
 
@@ -456,17 +415,18 @@ def _check_is_store(path: Path, con: sqlite3.Connection) -> dict[str, str]:
     try:
         tables = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type='table'")}
     except sqlite3.DatabaseError as e:
-        raise StoreError(f"{str(path)!r} is not a campaign store ({e})") from None
+        raise StoreError("store", str(path), f"is not a campaign store ({e})") from None
     if "meta" not in tables:
-        raise StoreError(f"{str(path)!r} is an SQLite database but not an aoi-des campaign "
-                         "store (no meta table); give another --store path")
+        raise StoreError("store", str(path), "is an SQLite database but not an aoi-des "
+                         "campaign store (no meta table); give another store path")
     meta = {k: v for k, v in con.execute("SELECT key, value FROM meta")}
     if meta.get("format") != FORMAT:
-        raise StoreError(f"{str(path)!r} is an SQLite database but not an aoi-des campaign "
-                         "store; give another --store path")
+        raise StoreError("store", str(path), "is an SQLite database but not an aoi-des "
+                         "campaign store; give another store path")
     if meta.get("schema_version") != SCHEMA_VERSION:
-        raise StoreError(f"store {str(path)!r} has schema version {meta.get('schema_version')}, "
-                         f"this aoi-des reads version {SCHEMA_VERSION}")
+        raise StoreError("store", str(path), f"has schema version "
+                         f"{meta.get('schema_version')}, this aoi-des reads version "
+                         f"{SCHEMA_VERSION}")
     return meta
 
 
@@ -475,9 +435,9 @@ def open_store(path: str | Path) -> CampaignStore:
     p = Path(path)
     kind = check_file(p)
     if kind == "missing":
-        raise StoreError(f"store {str(p)!r}: no such file")
+        raise StoreError("store", str(p), "no such file")
     if kind == "empty":
-        raise StoreError(f"{str(p)!r} is an empty file, not a campaign store")
+        raise StoreError("store", str(p), "is an empty file, not a campaign store")
     con = _connect(p)
     try:
         _check_is_store(p, con)
@@ -520,21 +480,21 @@ def open_for_run(path: str | Path, *, name: str, source: str, text: str, definit
         meta = _check_is_store(p, con)
         if meta.get("campaign_hash") != definition_hash:
             raise StoreError(
-                f"store {str(p)!r} holds another campaign definition (campaign "
+                "store", str(p), f"holds another campaign definition (campaign "
                 f"{meta.get('campaign_name')!r}, hash {str(meta.get('campaign_hash'))[:12]}; "
-                f"this is {name!r}, hash {definition_hash[:12]}); give another --store path")
+                f"this is {name!r}, hash {definition_hash[:12]}); give another store path")
         v = code_versions()
         if not force and (meta.get("code_version"), meta.get("source_hash")) != (
                 v["code_version"], v["source_hash"]):
             raise StoreError(
-                f"store {str(p)!r} was written by aoi-des {meta.get('code_version')} (source "
+                "store", str(p), f"was written by aoi-des {meta.get('code_version')} (source "
                 f"{str(meta.get('source_hash'))[:12]}), this is {v['code_version']} (source "
-                f"{v['source_hash'][:12]}); results would mix code versions: use --force to "
-                "continue anyway")
+                f"{v['source_hash'][:12]}); results would mix code versions; `force` continues "
+                "anyway")
         st = CampaignStore(p, con)
         other = st.active_run()
         if other is not None:
-            raise StoreError(f"store {str(p)!r} is being written by run {other['run']} "
+            raise StoreError("store", str(p), f"is being written by run {other['run']} "
                              f"(pid {other['pid']}, started {other['started_at']})")
         st.mark_stale_runs()
         return st
@@ -543,5 +503,4 @@ def open_for_run(path: str | Path, *, name: str, source: str, text: str, definit
         raise
 
 
-__all__ = ["FORMAT", "CampaignStore", "StoreError", "code_versions", "open_for_run",
-           "open_store", "source_hash"]
+__all__ = ["FORMAT", "CampaignStore", "StoreError", "open_for_run", "open_store"]

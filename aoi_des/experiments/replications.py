@@ -1,0 +1,353 @@
+"""The replication driver: the one path from plans to per-replication records.
+
+``simulate`` (one parameter point), campaigns (many points, resumable) and
+the benchmark all run replications through :func:`run_replications`. It
+takes *jobs* -- one per (point, policy), each with the plan's worker
+payload and the indices already done -- grouped by point, and
+
+1. replays the stopping rule (:class:`~aoi_des.experiments.stats.Replications`)
+   on each group's stored prefix, so a resumed run continues where it stopped;
+2. runs, in rounds, the missing replications below each group's next
+   checkpoint as chunks on a :class:`~aoi_des.experiments.backends.Backend`,
+   handing every chunk to a *sink* as it completes (memory for ``simulate``,
+   the SQLite store for a campaign);
+3. judges the rule at the checkpoint once a group's prefix is complete: the
+   group stops, or gets its next checkpoint.
+
+Chunk sizing (one rule)
+-----------------------
+A job without a time estimate first runs a pilot chunk in-process
+(:data:`PILOT` replications, at most its checkpoint; the results are kept)
+and is timed. Then every round cuts the missing work ``W`` (seconds, from
+the measured seconds per replication of each job) into chunks of
+``clip(W / (4 workers), chunk_min_s, chunk_target_s)`` seconds -- at least
+four chunks per worker when there is enough work, long enough for the
+dispatch overhead to stay small. Work estimated below :data:`SERIAL_BELOW_S`
+runs in-process: starting worker processes would cost more. An explicit
+``chunk_size`` replaces both the pilot and the rule. None of this affects
+the results: replication ``r`` depends only on ``(seed, r)``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import traceback
+from collections.abc import Hashable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from aoi_des.engines.chunk import ChunkResult, run_chunk
+from aoi_des.engines.vectorized import CompiledPlan
+from aoi_des.errors import AoiDesError
+from aoi_des.experiments.backends import Backend
+from aoi_des.experiments.stats import Replications
+from aoi_des.planning.schedule import Plan
+
+__all__ = ["PILOT", "SERIAL_BELOW_S", "DriverRecord", "Job", "Sink", "contiguous",
+           "error_text", "run_replications"]
+
+#: Pilot chunk sizes [replications] per engine: about 1 ms of work each on the paper scenario.
+PILOT = {"vectorized": 1000, "des": 4}
+#: Below this estimated remaining work [s] a round runs in-process.
+SERIAL_BELOW_S = 0.3
+#: Each round aims at this many chunks per worker.
+CHUNKS_PER_WORKER = 4
+
+
+@dataclass
+class Job:
+    """The replications of one plan (one policy at one parameter point).
+
+    Attributes
+    ----------
+    key : hashable
+        Identifies the job to the sink, e.g. ``(point, policy)``.
+    group : hashable
+        Jobs of one group (the policies of one point) share replication
+        indices and are judged together.
+    work : Plan or CompiledPlan
+        The worker payload (:func:`aoi_des.engines.chunk.payload`).
+    done : set of int
+        Replication indices already done (stored by an earlier run).
+    """
+
+    key: Hashable
+    group: Hashable
+    work: Plan | CompiledPlan
+    done: set[int] = field(default_factory=set)
+    seconds_per_replication: float | None = None
+    failed: bool = False
+
+    def prefix(self) -> int:
+        """Length of the contiguous prefix ``0..k-1`` of done indices."""
+        k = 0
+        while k in self.done:
+            k += 1
+        return k
+
+
+class Sink(Protocol):
+    """Where the driver hands its records (see :class:`aoi_des.experiments.montecarlo`)."""
+
+    def add(self, job: Job, chunk: ChunkResult) -> None:
+        """Keep one chunk of records."""
+
+    def totals(self, job: Job, stop: int) -> np.ndarray:
+        """Total AoI of replications ``0..stop-1`` of a job, in index order [slots]."""
+
+    def finish(self, jobs: Sequence[Job], replications: int, target_met: bool) -> None:
+        """The group of ``jobs`` stopped at ``replications``."""
+
+    def fail(self, job: Job, start: int, stop: int, error: BaseException) -> None:
+        """A chunk failed: record it (the job is then dropped) or raise to stop the run."""
+
+
+class Progress(Protocol):
+    """What the driver reports progress to (a tqdm bar, or nothing)."""
+
+    def update(self, n: int) -> None: ...
+
+    def set_total(self, total: int) -> None: ...
+
+
+@dataclass
+class DriverRecord:
+    """What a :func:`run_replications` call did."""
+
+    replications_run: int = 0
+    chunks: int = 0
+    rounds: int = 0
+    wall_time_s: float = 0.0
+
+
+def contiguous(indices: np.ndarray) -> int:
+    """Length of the prefix ``0..k-1`` present in sorted unique indices."""
+    if indices.size == 0:
+        return 0
+    ok = indices == np.arange(indices.size)
+    return int(indices.size if ok.all() else np.argmin(ok))
+
+
+def error_text(e: BaseException) -> str:
+    """One line describing an error: the message of a user error, else type and location."""
+    if isinstance(e, AoiDesError):
+        return str(e)
+    tb = traceback.extract_tb(e.__traceback__)
+    where = f" (at {Path(tb[-1].filename).name}:{tb[-1].lineno})" if tb else ""
+    return f"{type(e).__name__}: {e}{where}"
+
+
+def _chunk_task(key: Hashable, work: Plan | CompiledPlan, seed: int, start: int, stop: int,
+                link: str, engine: str, trace: bool
+                ) -> tuple[Hashable, int, int, ChunkResult | None, float, BaseException | None]:
+    """Worker side: one chunk of job ``key``, timed; an error is returned, not raised.
+
+    The sink decides what a failed chunk means (a campaign records it and
+    goes on with the other jobs; ``simulate`` raises it).
+    """
+    t0 = time.perf_counter()
+    try:
+        res = run_chunk(work, seed, start, stop, link, engine, trace)
+    except Exception as e:
+        return key, start, stop, None, time.perf_counter() - t0, e
+    return key, start, stop, res, time.perf_counter() - t0, None
+
+
+def _runs(sorted_idx: Sequence[int]) -> list[tuple[int, int]]:
+    """Maximal runs ``[a, b)`` of consecutive indices."""
+    out: list[tuple[int, int]] = []
+    start = prev = sorted_idx[0]
+    for i in sorted_idx[1:]:
+        if i != prev + 1:
+            out.append((start, prev + 1))
+            start = i
+        prev = i
+    out.append((start, prev + 1))
+    return out
+
+
+@dataclass
+class _Group:
+    jobs: list[Job]
+    target: int
+
+    def complete(self) -> bool:
+        return all(all(i in j.done for i in range(self.target)) for j in self.jobs)
+
+
+class _Driver:
+    def __init__(self, rule: Replications, seed: int, link: str, engine: str, backend: Backend,
+                 sink: Sink, chunk_size: int | None, trace: bool, progress: Progress | None
+                 ) -> None:
+        self.rule, self.seed, self.link, self.engine = rule, seed, link, engine
+        self.backend, self.sink, self.trace = backend, sink, trace
+        self.chunk_size = chunk_size
+        self.progress = progress
+        self.record = DriverRecord()
+        self.groups: dict[Hashable, _Group] = {}
+
+    # -- bookkeeping ------------------------------------------------------
+    def start(self, jobs: Sequence[Job]) -> None:
+        by_group: dict[Hashable, list[Job]] = {}
+        for j in jobs:
+            by_group.setdefault(j.group, []).append(j)
+        for g, members in by_group.items():
+            have = min(j.prefix() for j in members)
+            done, met, n = self.rule.replay([self.sink.totals(j, have) for j in members])
+            if done:
+                self.sink.finish(members, n, met)
+            else:
+                self.groups[g] = _Group(members, n)
+
+    def _missing(self, job: Job, target: int) -> list[int]:
+        return [i for i in range(target) if i not in job.done]
+
+    def total_target(self) -> int:
+        return sum(g.target * len(g.jobs) for g in self.groups.values())
+
+    def _accept(self, job: Job, start: int, stop: int, res: ChunkResult | None, elapsed: float,
+                err: BaseException | None) -> None:
+        if err is not None or res is None:
+            job.failed = True
+            self.sink.fail(job, start, stop, err or RuntimeError("no result"))
+            return
+        self.sink.add(job, res)
+        job.done.update(range(start, stop))
+        n = stop - start
+        self.record.replications_run += n
+        self.record.chunks += 1
+        spr = elapsed / max(1, n)
+        old = job.seconds_per_replication
+        job.seconds_per_replication = spr if old is None else 0.5 * (old + spr)
+        if self.progress is not None:
+            self.progress.update(n)
+
+    # -- one round --------------------------------------------------------
+    def _pilots(self, jobs: list[tuple[Job, int]]) -> None:
+        """In-process, timed pilot chunks of the jobs that have no time estimate."""
+        size = PILOT.get(self.engine, PILOT["des"])
+        for job, target in jobs:
+            missing = self._missing(job, target)
+            if not missing:
+                continue
+            a, b = _runs(missing)[0]
+            b = min(b, a + size)
+            out = _chunk_task(job.key, job.work, self.seed, a, b, self.link, self.engine,
+                              self.trace)
+            self._accept(job, *out[1:])
+
+    def _tasks(self, work: list[tuple[Job, int]]) -> tuple[list[tuple[Job, int, int]], float]:
+        """Chunks of the missing replications, and the estimated work [s]."""
+        missing = {id(j): self._missing(j, t) for j, t in work}
+        seconds = sum(len(missing[id(j)]) * (j.seconds_per_replication or 0.0) for j, _ in work)
+        be = self.backend
+        chunk_s = min(be.chunk_target_s, max(be.chunk_min_s,
+                                             seconds / (CHUNKS_PER_WORKER * be.workers)))
+        tasks: list[tuple[Job, int, int]] = []
+        for job, _ in work:
+            m = missing[id(job)]
+            if not m:
+                continue
+            if self.chunk_size is not None:
+                size = self.chunk_size
+            else:
+                size = max(1, math.ceil(chunk_s / max(job.seconds_per_replication or 0.0,
+                                                       1e-9)))
+            for a, b in _runs(m):
+                tasks.extend((job, s, min(b, s + size)) for s in range(a, b, size))
+        return tasks, seconds
+
+    def round(self) -> None:
+        self.record.rounds += 1
+        work = [(j, g.target) for g in self.groups.values() for j in g.jobs if not j.failed]
+        if self.chunk_size is None:
+            self._pilots([(j, t) for j, t in work if j.seconds_per_replication is None])
+        tasks, seconds = self._tasks(work)
+        serial = self.backend.name == "loky" and self.chunk_size is None \
+            and seconds < SERIAL_BELOW_S
+        jobs = {j.key: j for j, _, _ in tasks}
+        calls = [(j.key, j.work, self.seed, a, b, self.link, self.engine, self.trace)
+                 for j, a, b in tasks]
+        results = (_chunk_task(*c) for c in calls) if serial else \
+            self.backend.map(_chunk_task, calls)
+        for key, a, b, res, elapsed, err in results:
+            job = jobs[key]
+            if not job.failed:
+                self._accept(job, a, b, res, elapsed, err)
+        self._judge()
+
+    def _judge(self) -> None:
+        for g in list(self.groups):
+            grp = self.groups[g]
+            grp.jobs = [j for j in grp.jobs if not j.failed]
+            if not grp.jobs:
+                del self.groups[g]
+                continue
+            if not grp.complete():
+                continue  # after a pilot: the rest of the checkpoint comes next round
+            stop, met, nxt = self.rule.judge([self.sink.totals(j, grp.target) for j in grp.jobs])
+            if stop:
+                self.sink.finish(grp.jobs, grp.target, met)
+                del self.groups[g]
+            else:
+                grp.target = nxt
+        if self.progress is not None:
+            self.progress.set_total(self.record.replications_run + sum(
+                len(self._missing(j, g.target)) for g in self.groups.values() for j in g.jobs))
+
+
+def run_replications(
+    jobs: Sequence[Job],
+    rule: Replications,
+    *,
+    seed: int,
+    link: str,
+    engine: str,
+    backend: Backend,
+    sink: Sink,
+    chunk_size: int | None = None,
+    trace: bool = False,
+    progress: Progress | None = None,
+) -> DriverRecord:
+    """Run every job's replications to its group's stopping point.
+
+    Parameters
+    ----------
+    jobs : sequence of Job
+        One per (point, policy); ``done`` holds what an earlier run stored.
+    rule : Replications
+        The fixed count or the sequential stopping rule.
+    seed : int
+        Root seed of the replication streams.
+    link : str
+        Link model (see :mod:`aoi_des.engines.des`).
+    engine : {"vectorized", "des"}
+        A resolved engine (:func:`aoi_des.engines.chunk.resolve_engine`).
+    backend : Backend
+        Where chunks run (:func:`aoi_des.experiments.backends.open_backend`).
+    sink : Sink
+        Receives every chunk and the stopping points.
+    chunk_size : int, optional
+        Replications per chunk (default: the sizing rule of the module docstring).
+    trace : bool
+        Keep SimPy traces in the chunks.
+    progress : optional
+        Told of every completed chunk.
+
+    Returns
+    -------
+    DriverRecord
+    """
+    t0 = time.perf_counter()
+    driver = _Driver(rule, seed, link, engine, backend, sink, chunk_size, trace, progress)
+    driver.start(jobs)
+    if progress is not None:
+        progress.set_total(driver.total_target())
+    while driver.groups:
+        driver.round()
+    driver.record.wall_time_s = time.perf_counter() - t0
+    return driver.record

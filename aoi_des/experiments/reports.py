@@ -1,0 +1,296 @@
+"""Reading a campaign store back: status, summary, paired differences, export.
+
+These functions only read (they work while a run is writing the store: WAL
+mode). Their tables have the columns of :mod:`aoi_des.experiments.results`,
+so a point of a campaign and ``simulate`` with the same scenario, policies,
+seed and rule give the same numbers under the same names.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from aoi_des.errors import CampaignError, SimulationError, choice_error
+from aoi_des.experiments import output
+from aoi_des.experiments.replications import contiguous
+from aoi_des.experiments.results import (
+    Expectation,
+    paired_record,
+    paired_rows,
+    summary_row,
+    task_columns,
+)
+from aoi_des.experiments.stats import Replications
+from aoi_des.experiments.store import CampaignStore, PlanRow, open_store
+
+__all__ = ["EXPORT_FORMATS", "campaign_metadata", "campaign_paired", "campaign_status",
+           "campaign_summary", "export", "replications_frame"]
+
+EXPORT_FORMATS = ("csv", "parquet")
+
+
+def _definition(store: CampaignStore) -> dict[str, Any]:
+    return dict(json.loads(store.meta().get("campaign_definition") or "{}"))
+
+
+def _rule(definition: Mapping[str, Any]) -> Replications:
+    return Replications(**definition.get("replications", {}))
+
+
+def _used_counts(store: CampaignStore) -> dict[tuple[int, str], int]:
+    """Replications that count per (point, policy): the final count, or the stored prefix."""
+    idx = store.all_indices()
+    out = {}
+    for p in store.plans():
+        k = (p.point, p.policy)
+        prefix = contiguous(idx.get(k, np.zeros(0, dtype=np.int64)))
+        out[k] = int(p.replications) if p.status == "done" and p.replications else prefix
+    return out
+
+
+def _grid_columns(points: Mapping[int, Mapping[str, Any]]) -> list[str]:
+    cols: list[str] = []
+    for pt in points.values():
+        cols += [c for c in pt["grid"] if c not in cols]
+    return cols
+
+
+def campaign_status(store_path: str | Path) -> dict[str, Any]:
+    """What is done, missing and failed in a store, per point and policy.
+
+    Returns
+    -------
+    dict
+        ``campaign`` (name, hash, code version, seed, created/started/ended),
+        ``runs`` (one dict per run), ``counts`` (pairs by status,
+        replications stored) and ``pairs``: one dict per (point, policy)
+        with ``grid``, ``status``, ``stored``, ``contiguous``, ``needed``
+        (the final count when done, else the least still needed) and ``error``.
+    """
+    with open_store(store_path) as st:
+        meta = st.meta()
+        reps = _rule(_definition(st))
+        idx = st.all_indices()
+        points = {p["point"]: p for p in st.points()}
+        rows = []
+        for p in st.plans():
+            got = idx.get((p.point, p.policy), np.zeros(0, dtype=np.int64))
+            prefix = contiguous(got)
+            needed = p.replications if p.status == "done" else \
+                (reps.count if not reps.sequential else max(reps.min, prefix))
+            pt = points[p.point]
+            rows.append({
+                "point": p.point, "policy": p.policy, "grid": pt["grid"],
+                "status": p.status, "stored": int(got.size), "contiguous": prefix,
+                "needed": needed, "target_met": p.target_met,
+                "error": p.error or (pt["error"] if pt["status"] == "failed" else None),
+            })
+        counts: dict[str, int] = {}
+        for r in rows:
+            counts[r["status"]] = counts.get(r["status"], 0) + 1
+        return {
+            "store": str(store_path),
+            "campaign": {k: meta.get(k) for k in (
+                "campaign_name", "campaign_source", "campaign_hash", "code_version",
+                "source_hash", "numpy_version", "simpy_version", "root_seed", "created_at",
+                "started_at", "ended_at")},
+            "replications_rule": reps.record(),
+            "runs": [{k: v for k, v in r.items() if k != "record"} for r in st.runs()],
+            "counts": {"pairs": len(rows), **counts, "replications_stored": st.count(),
+                       "points": len(points),
+                       "points_failed": sum(p["status"] == "failed" for p in points.values())},
+            "pairs": rows,
+        }
+
+
+def _reference(policies: list[str], reference: str) -> str:
+    if reference in policies:
+        return reference
+    if reference == "dp" and policies:
+        return policies[0]
+    raise choice_error(CampaignError, "reference", reference, policies,
+                       "policy of this campaign")
+
+
+def _summary_row(p: PlanRow, pt: Mapping[str, Any], cols: list[str], x: np.ndarray,
+                 ref: np.ndarray, reference: str, conf: float) -> dict[str, Any]:
+    expected = None if p.expected_exact is None else Expectation(
+        p.expected_exact, p.expected_approx if p.expected_approx is not None else math.nan,
+        [], [])
+    row: dict[str, Any] = {"point": p.point, **{c: pt["grid"].get(c) for c in cols}}
+    stats = summary_row(p.policy, x, expected, conf, p.target_met)
+    plan = p.plan or {}
+    row.update(stats)
+    row.update({"status": p.status, "n_cycles": plan.get("n_cycles"),
+                "sensing_to_transmission_ratio": plan.get("sensing_to_transmission_ratio"),
+                "reference": reference})
+    d = paired_record(x, ref, conf)
+    n = d["diff_n"]
+    if p.policy == reference and n:
+        d.update(diff_mean=0.0, diff_std=0.0, diff_se=0.0, diff_ci_low=0.0, diff_ci_high=0.0)
+    pm = float(x[:n].mean()) if n else math.nan
+    rm = float(ref[:n].mean()) if n else math.nan
+    row.update({k: v for k, v in d.items() if k != "confidence"})
+    row["reduction_by_reference_pct"] = 100 * (pm - rm) / pm if n and pm else math.nan
+    row["error"] = p.error or (pt["error"] if pt["status"] == "failed" else None)
+    return row
+
+
+def campaign_summary(store_path: str | Path, reference: str = "dp") -> pd.DataFrame:
+    """One row per point and policy: statistics of the total AoI.
+
+    Parameters
+    ----------
+    store_path : str or Path
+    reference : str
+        Policy the others are compared with (paired by replication index);
+        when the default ``"dp"`` is not in the campaign, its first policy.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``point``, the grid columns, the summary columns of
+        :mod:`aoi_des.experiments.results` (``policy``, ``replications``,
+        ``mean`` [slots], ..., ``dev_approx_se``), then ``status``,
+        ``n_cycles``, ``sensing_to_transmission_ratio``, ``reference``, the
+        paired difference policy minus reference (``diff_n``, ``diff_mean``,
+        ``diff_std``, ``diff_se``, ``diff_ci_low``, ``diff_ci_high``),
+        ``reduction_by_reference_pct`` (``100 (mean - ref) / mean``: how
+        much lower the reference's total AoI is) and ``error``.
+    """
+    with open_store(store_path) as st:
+        definition = _definition(st)
+        reference = _reference(list(definition.get("policies", [])), reference)
+        conf = _rule(definition).confidence
+        used = _used_counts(st)
+        points = {pt["point"]: pt for pt in st.points()}
+        cols = _grid_columns(points)
+        data = {k: st.total_aoi(k[0], k[1], stop=n) for k, n in used.items()}
+        rows = [_summary_row(p, points[p.point], cols, data[(p.point, p.policy)],
+                             data.get((p.point, reference), np.zeros(0, dtype=np.int64)),
+                             reference, conf) for p in st.plans()]
+    return pd.DataFrame(rows)
+
+
+def campaign_paired(store_path: str | Path) -> pd.DataFrame:
+    """Paired differences of every pair of policies at every point.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``point``, the grid columns, then the paired columns of
+        :mod:`aoi_des.experiments.results` (``policy_a``, ``policy_b``,
+        ``diff_n``, ``diff_mean``, ..., ``confidence``), pairs in the
+        campaign's policy order.
+    """
+    with open_store(store_path) as st:
+        definition = _definition(st)
+        policies = list(definition.get("policies", []))
+        conf = _rule(definition).confidence
+        used = _used_counts(st)
+        points = {pt["point"]: pt for pt in st.points()}
+        cols = _grid_columns(points)
+        rows = []
+        for i, pt in points.items():
+            totals = {pol: st.total_aoi(i, pol, stop=used.get((i, pol), 0)) for pol in policies}
+            for r in paired_rows(totals, conf):
+                rows.append({"point": i, **{c: pt["grid"].get(c) for c in cols}, **r})
+    return pd.DataFrame(rows)
+
+
+def _task_names(points: Mapping[int, Mapping[str, Any]], width: int) -> list[str]:
+    for p in points.values():
+        if p["scenario"]:
+            tasks = p["scenario"].get("tasks", [])
+            names = [t.get("name") or f"task{i}" for i, t in enumerate(tasks)]
+            if len(names) == width:
+                return task_columns(names)
+    return [f"task{i}" for i in range(width)]
+
+
+def replications_frame(store_path: str | Path) -> pd.DataFrame:
+    """Tidy per-replication data: one row per point, policy and replication.
+
+    Columns: ``point``, the grid columns, then the per-replication columns of
+    :mod:`aoi_des.experiments.results` (``policy``, ``replication``,
+    ``total_aoi``, ``task_aoi_<task>``, ``peak_aoi_<task>``, ``attempted``,
+    ``successful``, ``delivered``) and ``engine``.
+    """
+    with open_store(store_path) as st:
+        df = st.replications_frame()
+        points = {p["point"]: p for p in st.points()}
+    cols = _grid_columns(points)
+    width = len(df["task_aoi"].iloc[0]) if len(df) else 0
+    names = _task_names(points, width)
+    task = pd.DataFrame(df["task_aoi"].tolist() if len(df) else [],
+                        columns=[f"task_aoi_{n}" for n in names], index=df.index)
+    peak = pd.DataFrame(df["peak_aoi"].tolist() if len(df) else [],
+                        columns=[f"peak_aoi_{n}" for n in names], index=df.index)
+    base = df.drop(columns=["task_aoi", "peak_aoi"])
+    out = pd.concat([base[["point", "policy", "replication", "total_aoi"]], task, peak,
+                     base[["attempted", "successful", "delivered", "engine"]]], axis=1)
+    grid = pd.DataFrame([{"point": i, **{c: p["grid"].get(c) for c in cols}}
+                         for i, p in points.items()], columns=["point", *cols])
+    out = grid.merge(out, on="point", how="right")
+    return out[["point", *cols, *[c for c in out.columns if c not in ("point", *cols)]]]
+
+
+def campaign_metadata(store_path: str | Path) -> dict[str, Any]:
+    """The metadata record of a store's results (written with every export).
+
+    The campaign (name, source, definition hash, seed, link, engine,
+    policies, rule), the base scenario and the campaign's overrides, and per
+    point its own overrides and the digest of its resolved scenario.
+    """
+    with open_store(store_path) as st:
+        meta = st.meta()
+        definition = _definition(st)
+        pts = [{"point": p["point"], "overrides": p["overrides"],
+                "scenario_name": (p["scenario"] or {}).get("name"),
+                "scenario_digest": _digest(p["scenario"]) if p["scenario"] else None}
+               for p in st.points()]
+    return output.run_metadata(
+        campaign={k: meta.get(k) for k in ("campaign_name", "campaign_source", "campaign_hash",
+                                           "code_version", "source_hash", "created_at")},
+        store=str(store_path), seed=definition.get("seed"), engine=definition.get("engine"),
+        link=definition.get("link"), policies=definition.get("policies"),
+        replications=definition.get("replications"),
+        base_scenario=definition.get("base_scenario"), overrides=definition.get("overrides"),
+        points=pts)
+
+
+def _digest(doc: Mapping[str, Any]) -> str:
+    text = json.dumps(doc, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def export(store_path: str | Path, fmt: str, out: str | Path) -> int:
+    """Write the tidy per-replication data (:func:`replications_frame`) to a file.
+
+    The file carries :func:`campaign_metadata` (Parquet metadata, or a
+    ``.meta.json`` sidecar next to a CSV file).
+
+    Parameters
+    ----------
+    fmt : {"csv", "parquet"}
+    out : str or Path
+
+    Returns
+    -------
+    int
+        Rows written.
+    """
+    if fmt not in EXPORT_FORMATS:
+        raise choice_error(SimulationError, "fmt", fmt, EXPORT_FORMATS, "format")
+    df = replications_frame(store_path)
+    output.write_table(df, Path(out), {**campaign_metadata(store_path), "table": "replications"},
+                       argument="out", fmt=fmt)
+    return len(df)
