@@ -365,7 +365,7 @@ def _result(scenario: Scenario, chosen: dict[str, Plan], results: dict[str, Chun
             trace: bool, runtime_s: float, planning_s: float) -> SimulationResult:
     conf = rule.confidence
     expected: dict[str, Expectation] = {name: expectation(p) for name, p in chosen.items()}
-    met = {name: (sink.stopped[name][1] if rule.sequential else None) for name in chosen}
+    met = {name: sink.stopped[name][1] for name in chosen}
     summary = pd.DataFrame([summary_row(name, r.total_aoi, expected[name], conf, met[name])
                             for name, r in results.items()])
     task_names = scenario.task_names

@@ -215,7 +215,8 @@ class Replications:
         Returns
         -------
         stop, target_met, next_checkpoint : bool, bool, int
-            ``next_checkpoint`` is ``c`` when stopping.
+            ``next_checkpoint`` is ``c`` when stopping; a fixed count's
+            target is the count itself, met when it is reached.
         """
         c = int(len(samples[0])) if samples else 0
         if not self.sequential:
