@@ -49,6 +49,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pandas as pd
 
 from aoi_des.errors import StoreError
 from aoi_des.experiments.versions import code_versions
@@ -321,10 +322,8 @@ class CampaignStore:
     def count(self) -> int:
         return int(self.con.execute("SELECT COUNT(*) FROM replications").fetchone()[0])
 
-    def replications_frame(self) -> Any:
+    def replications_frame(self) -> pd.DataFrame:
         """All rows of ``replications`` as a DataFrame (JSON columns decoded to lists)."""
-        import pandas as pd
-
         df = pd.read_sql_query(
             "SELECT point, policy, replication, total_aoi, task_aoi, peak_aoi, attempted, "
             "successful, delivered, engine FROM replications ORDER BY point, policy, replication",
