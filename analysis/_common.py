@@ -1,11 +1,22 @@
-"""Helpers shared by the analysis scripts: output folder, CSV + PNG writing."""
+"""Helpers shared by the analysis scripts: command line, output folder, CSV + PNG writing.
+
+Every file a script writes carries the metadata record of the results it
+shows (``aoi_des.run_metadata`` for a scenario, ``aoi_des.campaign_metadata``
+for a campaign store): a ``.meta.json`` sidecar next to each CSV file, and
+the same record in a text chunk of each PNG figure.
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
+
+import aoi_des
 
 
 def parser(description: str) -> argparse.ArgumentParser:
@@ -21,21 +32,24 @@ def out_dir(path: str) -> Path:
     return p
 
 
-def save_csv(df: pd.DataFrame, folder: Path, name: str) -> Path:
+def save_csv(df: pd.DataFrame, folder: Path, name: str, meta: Mapping[str, Any]) -> Path:
+    """``<folder>/<name>.csv`` and its metadata sidecar ``<name>.csv.meta.json``."""
     f = folder / f"{name}.csv"
-    df.to_csv(f, index=False)
+    aoi_des.write_table(df, f, {**meta, "table": name}, argument="--out")
     print(f"wrote {f}")
     return f
 
 
-def save_png(fig, folder: Path, name: str) -> Path:  # type: ignore[no-untyped-def]
+def save_png(fig: Any, folder: Path, name: str, meta: Mapping[str, Any]) -> Path:
+    """``<folder>/<name>.png`` with the metadata in its ``Description`` text chunk."""
     f = folder / f"{name}.png"
-    fig.savefig(f, dpi=130, bbox_inches="tight")
+    fig.savefig(f, dpi=130, bbox_inches="tight",
+                metadata={"Description": json.dumps({**meta, "figure": name})})
     print(f"wrote {f}")
     return f
 
 
-def pyplot():  # type: ignore[no-untyped-def]
+def pyplot() -> Any:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -45,34 +59,30 @@ def pyplot():  # type: ignore[no-untyped-def]
 
 
 def campaign_figure(name: str, doc: str, quick_overrides: dict
-                    ) -> tuple[argparse.Namespace, Path, pd.DataFrame]:
-    """Command line of a campaign-figure script (``--store``, ``--jobs``), and the summary."""
+                    ) -> tuple[argparse.Namespace, Path, pd.DataFrame, dict[str, Any]]:
+    """Command line of a campaign-figure script (``--store``, ``--jobs``), summary, metadata."""
     ap = parser(doc.splitlines()[0])
     ap.add_argument("--store", default=None, help="campaign store to read (default: run it)")
-    ap.add_argument("--jobs", type=int, default=None)
+    ap.add_argument("--jobs", type=int, default=None, help="worker processes (default: all)")
     args = ap.parse_args()
     out = out_dir(args.out)
-    df = campaign_summary(name, args.store, out, args.quick, quick_overrides, args.jobs)
-    return args, out, df
+    store = campaign_store(name, args.store, out, args.quick, quick_overrides, args.jobs)
+    return args, out, aoi_des.campaign_summary(store), aoi_des.campaign_metadata(store)
 
 
-def campaign_summary(name: str, store: str | None, out: Path, quick: bool,
-                     quick_overrides: dict, jobs: int | None = None) -> pd.DataFrame:
-    """Summary of a campaign store; runs the campaign first when needed.
+def campaign_store(name: str, store: str | None, out: Path, quick: bool,
+                   quick_overrides: dict, jobs: int | None = None) -> Path:
+    """A store of the campaign: the given one, or one run (resumed) in the output folder.
 
     With ``store`` given and existing, the store is only read (run the
     campaign with ``aoi-des campaign run``). Otherwise the bundled campaign
     ``name`` runs into ``out/<name>.sqlite`` (with ``quick_overrides`` in
     ``--quick`` mode, into ``out/<name>_quick.sqlite``); re-running resumes.
     """
-    from aoi_des.experiments.campaign import load_campaign
-    from aoi_des.experiments.reports import campaign_summary as summary
-    from aoi_des.experiments.runner import run_campaign
-
     if store is not None and Path(store).exists():
-        return summary(store)
+        return Path(store)
     path = Path(store) if store else out / f"{name}{'_quick' if quick else ''}.sqlite"
-    camp = load_campaign(name, overrides=quick_overrides if quick else None)
-    rec = run_campaign(camp, path, n_jobs=jobs, progress=False)
+    camp = aoi_des.load_campaign(name, overrides=quick_overrides if quick else None)
+    rec = aoi_des.run_campaign(camp, path, n_jobs=jobs, progress=False)
     print(f"campaign {name}: {rec.status}, store {path}")
-    return summary(path)
+    return path

@@ -17,10 +17,10 @@ QUICK = {"grid.timing.horizon_slots": [6000, 10000], "replications.min": 200,
 
 
 def main() -> None:
-    _, out, df = campaign_figure("fig1_total_time", __doc__, QUICK)
+    _, out, df, meta = campaign_figure("fig1_total_time", __doc__, QUICK)
     T = "timing.horizon_slots"
     df = df.sort_values([T, "policy"])
-    save_csv(df, out, "fig1")
+    save_csv(df, out, "fig1", meta)
     for t, sub in df.groupby(T):
         s = sub.set_index("policy")
         msg = [f"T = {int(t)} slots ({int(t) / 100:g} s):"]
@@ -43,7 +43,7 @@ def main() -> None:
            title="Fig. 1: total AoI vs T (paper scenario)")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    save_png(fig, out, "fig1")
+    save_png(fig, out, "fig1", meta)
 
 
 if __name__ == "__main__":

@@ -19,11 +19,11 @@ QUICK = {"grid.sensing.p_th": [0.9, 0.99], "grid.radio.snr_threshold_db": [10.0,
 
 
 def main() -> None:
-    _, out, df = campaign_figure("fig6_thresholds", __doc__, QUICK)
+    _, out, df, meta = campaign_figure("fig6_thresholds", __doc__, QUICK)
     P, G = "sensing.p_th", "radio.snr_threshold_db"
     df = df.sort_values([G, P])
     df["one_minus_p_th"] = 1 - df[P]
-    save_csv(df, out, "fig6")
+    save_csv(df, out, "fig6", meta)
     for g, sub in df.groupby(G):
         print(f"gamma_th = {g:g} dB: sensing/transmission = "
               + ", ".join(f"{r:.3f}" for r in sub["sensing_to_transmission_ratio"])
@@ -39,7 +39,7 @@ def main() -> None:
            title="Fig. 6 (dp plan, paper scenario)")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    save_png(fig, out, "fig6")
+    save_png(fig, out, "fig6", meta)
 
 
 if __name__ == "__main__":

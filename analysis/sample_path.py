@@ -45,7 +45,8 @@ def main() -> None:
     for n, name in enumerate(sc.task_names):
         rows[f"sample_{name}"] = tr.aoi[n]
         rows[f"expected_{name}"] = expected[n]
-    save_csv(pd.DataFrame(rows), out, "sample_path")
+    meta = {**res.metadata, "replication_shown": args.replication}
+    save_csv(pd.DataFrame(rows), out, "sample_path", meta)
     failed = [e for e in tr.events if e.kind == "deliver" and not e.value]
     print(f"replication {args.replication} of seed {args.seed}: {len(pl)} cycles, "
           f"{len(failed)} delivered updates whose sensing failed; total AoI "
@@ -64,7 +65,7 @@ def main() -> None:
     np.atleast_1d(axes)[-1].set_xlabel("time [s]  (red: delivery of a failed sensing)")
     fig.suptitle(f"AoI sample path vs expectation, dp plan, p_th = {args.p_th}")
     fig.tight_layout()
-    save_png(fig, out, "sample_path")
+    save_png(fig, out, "sample_path", meta)
 
 
 if __name__ == "__main__":

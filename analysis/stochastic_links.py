@@ -13,7 +13,6 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 from _common import out_dir, parser, pyplot, save_csv, save_png
-from scipy import stats
 
 import aoi_des
 
@@ -39,16 +38,17 @@ def main() -> None:
         for pol in plans:
             a = res[res.policy == pol].sort_values("replication")["total_aoi"].to_numpy(float)
             b = base[base.policy == pol].sort_values("replication")["total_aoi"].to_numpy(float)
-            d = a - b
-            m, se = d.mean(), d.std(ddof=1) / np.sqrt(len(d))
-            h = stats.t.ppf(0.975, len(d) - 1) * se
-            rows.append({"link": link, "policy": pol, "replications": len(d),
+            d = aoi_des.paired_difference(a, b)
+            m, h = d.mean, d.half_width
+            rows.append({"link": link, "policy": pol, "replications": d.n,
                          "mean_mean_link": b.mean(), "mean": a.mean(),
                          "increase_percent": 100 * m / b.mean(),
                          "ci95_low_percent": 100 * (m - h) / b.mean(),
                          "ci95_high_percent": 100 * (m + h) / b.mean()})
     df = pd.DataFrame(rows)
-    save_csv(df, out, "stochastic_links")
+    meta = aoi_des.run_metadata(sc, seed=0, engine="des", link=["mean", *LINKS],
+                                policies=list(plans), replications=R)
+    save_csv(df, out, "stochastic_links", meta)
     for r in df.itertuples(index=False):
         print(f"{r.link:<19} {r.policy:<7} AoI {r.increase_percent:+.3f}% vs the mean link, "
               f"95% CI [{r.ci95_low_percent:+.3f}, {r.ci95_high_percent:+.3f}]% "
@@ -68,7 +68,7 @@ def main() -> None:
            title=f"stochastic links, paired 95% CI, T = {T}")
     ax.legend()
     fig.tight_layout()
-    save_png(fig, out, "stochastic_links")
+    save_png(fig, out, "stochastic_links", meta)
 
 
 if __name__ == "__main__":

@@ -33,11 +33,12 @@ def main() -> None:
     T = 10000 if args.quick else 30000
     sc = aoi_des.load_scenario("paper", {"timing.horizon_slots": T})
     pl = aoi_des.plan(sc, args.policy)
+    meta = aoi_des.run_metadata(sc, policy=args.policy, plan_seed=pl.seed)
     xyz = pl.trajectory()
     ph = phases(pl, len(xyz))
     t = np.arange(len(xyz))
     save_csv(pd.DataFrame({"slot": t, "x_m": xyz[:, 0], "y_m": xyz[:, 1], "z_m": xyz[:, 2],
-                           "phase": ph}), out, "trajectory")
+                           "phase": ph}), out, "trajectory", meta)
     step = np.linalg.norm(np.diff(xyz, axis=0), axis=1)
     print(f"{args.policy}: {len(pl)} cycles, path length {step.sum():.0f} m, largest step "
           f"{step.max():.4f} m per slot (v_max * slot = {sc.step_m:g} m), heights "
@@ -62,7 +63,7 @@ def main() -> None:
     a1.legend(handles=handles, fontsize=8)
     a2.set(xlabel="time [s]", ylabel="height [m]", title="altitude")
     fig.tight_layout()
-    save_png(fig, out, "trajectory")
+    save_png(fig, out, "trajectory", meta)
 
 
 if __name__ == "__main__":

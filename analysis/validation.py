@@ -17,7 +17,7 @@ QUICK = {"grid.sensing.p_th": [0.5, 0.9, 0.99], "overrides.timing.horizon_slots"
 
 
 def main() -> None:
-    _, out, df = campaign_figure("approximation", __doc__, QUICK)
+    _, out, df, meta = campaign_figure("approximation", __doc__, QUICK)
     P = "sensing.p_th"
     df = df.sort_values(P)
     df["approx_rel_error_exact_pct"] = 100 * (df.expected_approx - df.expected_exact) \
@@ -26,7 +26,7 @@ def main() -> None:
     # CI of (approx - mean) / mean from the mean's CI (approx is a constant).
     df["approx_rel_error_sim_lo_pct"] = 100 * (df.expected_approx - df.ci_high) / df.ci_high
     df["approx_rel_error_sim_hi_pct"] = 100 * (df.expected_approx - df.ci_low) / df.ci_low
-    save_csv(df, out, "validation")
+    save_csv(df, out, "validation", meta)
     for r in df.to_dict("records"):
         print(f"p_th = {r[P]:.4g}: simulated {r['mean']:.6g} [{r['ci_low']:.6g}, "
               f"{r['ci_high']:.6g}] ({r['replications']} reps), exact {r['expected_exact']:.6g} "
@@ -56,7 +56,7 @@ def main() -> None:
     a2.set(xlabel="1 - p_th", ylabel="relative error [%]", title="the P~1 approximation's error")
     a2.legend(fontsize=8)
     fig.tight_layout()
-    save_png(fig, out, "validation")
+    save_png(fig, out, "validation", meta)
 
 
 if __name__ == "__main__":
