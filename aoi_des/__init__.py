@@ -25,15 +25,16 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from aoi_des.planning.cycle import average_gain, optimal_flight_time, optimize_cycle
-from aoi_des.errors import AoiDesError, InfeasibleError, ScenarioError
-from aoi_des.config.schema import bundled_names, load_scenario
 from aoi_des.config.link import LinkBudget, link_budget
+from aoi_des.config.scenario import Scenario, load_scenario
+from aoi_des.config.schema import bundled_names
+from aoi_des.errors import AoiDesError, InfeasibleError, ScenarioError
 from aoi_des.experiments.montecarlo import SimulationResult, simulate
-from aoi_des.planning.schedule import Cycle, Plan
-from aoi_des.planning.policies import POLICIES, expected_aoi_path, expected_total_aoi, plan
-from aoi_des.config.scenario import Scenario
 from aoi_des.model.sensing import attempts_needed, update_success_probability
+from aoi_des.planning.cycle import average_gain, optimal_flight_time, optimize_cycle
+from aoi_des.planning.expected import expected_aoi_path, expected_total_aoi
+from aoi_des.planning.policies import POLICIES, plan
+from aoi_des.planning.schedule import Cycle, Plan
 
 if TYPE_CHECKING:
     pass

@@ -24,7 +24,8 @@ from typing import Any
 import pytest
 
 from aoi_des import Plan, Scenario, load_scenario, plan
-from aoi_des.config.schema import bundled_dir, scenario_from_dict
+from aoi_des.config.scenario import scenario_from_dict
+from aoi_des.config.schema import bundled_dir
 
 SCENARIOS = bundled_dir()
 

@@ -15,7 +15,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from aoi_des.model import aoi
+from aoi_des.errors import ArgumentError
+from aoi_des.model import aoi, aoi_periodic
 
 # --------------------------------------------------------------------------- #
 # Independent reference: the paper's recursion eq. (10), slot by slot.
@@ -357,7 +358,7 @@ def test_periodic_closed_form_equals_recursion(
     horizon = None if extra is None else max(0, full + extra)
     T = full if horizon is None else horizon
     exact = aoi.expected_total_aoi_exact(g, d, [probability] * n_updates, T, initial_age)
-    closed = aoi.periodic_expected_total_aoi(
+    closed = aoi_periodic.periodic_expected_total_aoi(
         period, delay, probability, n_updates, horizon, initial_age
     )
     assert closed == pytest.approx(exact, rel=1e-9, abs=1e-9)
@@ -365,7 +366,7 @@ def test_periodic_closed_form_equals_recursion(
 
 def test_periodic_closed_form_fixed_value():
     # D = 3, d = 1, K = 2, P = 1, a0 = 0, T = 7: path 1,2,3,1,2,3,1 -> 13.
-    assert aoi.periodic_expected_total_aoi(3, 1, 1.0, 2) == pytest.approx(13.0)
+    assert aoi_periodic.periodic_expected_total_aoi(3, 1, 1.0, 2) == pytest.approx(13.0)
     assert aoi.total_aoi_sample_path([3, 6], [4, 7], [True, True], 7) == 13
 
 
@@ -374,11 +375,12 @@ def test_periodic_closed_form_fixed_value():
     [(1, 0, 1.0), (3, 1, 0.6), (10, 4, 0.9), (7, 0, 0.25), (5, 12, 0.05)],
 )
 def test_long_run_average_is_the_limit_of_the_finite_formula(period, delay, probability):
-    limit = aoi.periodic_long_run_average_aoi(period, delay, probability)
+    limit = aoi_periodic.periodic_long_run_average_aoi(period, delay, probability)
     errors = []
     for K in (10**5, 10**6):
         T = K * period + delay
-        finite = aoi.periodic_expected_total_aoi(period, delay, probability, K, initial_age=2)
+        finite = aoi_periodic.periodic_expected_total_aoi(period, delay, probability, K,
+                                                          initial_age=2)
         errors.append(finite / T - limit)
     # The total is limit*T + O(1), so the error on the average decays like 1/T:
     # small, and shrinking by the factor ~10 between the two horizons (a wrong
@@ -393,9 +395,9 @@ def test_long_run_average_is_the_limit_of_the_finite_formula(period, delay, prob
 
 def test_long_run_average_values():
     # P = 1, D = 1, d = 0: update k generated and delivered at slot k, so A(t) = 0.
-    assert aoi.periodic_long_run_average_aoi(1, 0, 1.0) == 0.0
-    assert aoi.periodic_long_run_average_aoi(4, 2, 0.5) == pytest.approx(2 + 8 - 2.5)
-    assert aoi.periodic_long_run_average_aoi(4, 2, 0.0) == math.inf
+    assert aoi_periodic.periodic_long_run_average_aoi(1, 0, 1.0) == 0.0
+    assert aoi_periodic.periodic_long_run_average_aoi(4, 2, 0.5) == pytest.approx(2 + 8 - 2.5)
+    assert aoi_periodic.periodic_long_run_average_aoi(4, 2, 0.0) == math.inf
 
 
 # --------------------------------------------------------------------------- #
@@ -405,26 +407,32 @@ def test_long_run_average_values():
 BAD_CALLS = [
     (lambda: aoi.total_aoi_sample_path([1, 2], [3], [True], 5), "same length"),
     (lambda: aoi.total_aoi_sample_path([1], [3], [True, False], 5), "one entry per update"),
-    (lambda: aoi.total_aoi_sample_path([4], [3], [True], 5), "generation must be <= delivery"),
-    (lambda: aoi.total_aoi_sample_path([1], [3], [True], -1), "horizon must be >= 0"),
+    (
+        lambda: aoi.total_aoi_sample_path([4], [3], [True], 5),
+        r"generation = \[4\]: must be <= delivery",
+    ),
+    (lambda: aoi.total_aoi_sample_path([1], [3], [True], -1), "horizon = -1: must be >= 0"),
     (
         lambda: aoi.total_aoi_sample_path([1], [3], [True], 2.5),  # type: ignore[arg-type]
-        "horizon must be an integer",
+        "horizon = 2.5: must be an integer",
     ),
-    (lambda: aoi.total_aoi_sample_path([1], [3], [True], 5, -1), "initial_age must be >= 0"),
+    (lambda: aoi.total_aoi_sample_path([1], [3], [True], 5, -1), "initial_age = -1: must be >= 0"),
     (lambda: aoi.total_aoi_sample_path([1, 2], [5, 3], [1, 1], 5), "delivery order"),
     (lambda: aoi.total_aoi_sample_path([3, 2], [3, 4], [1, 1], 5), "non-decreasing"),
-    (lambda: aoi.total_aoi_sample_path([0], [0], [True], 5), "delivery slots must be >= 1"),
+    (
+        lambda: aoi.total_aoi_sample_path([0], [0], [True], 5),
+        r"delivery = \[0\]: slots must be >= 1",
+    ),
     (lambda: aoi.total_aoi_sample_path([1.5], [3], [True], 5), "integer-valued"),
     (lambda: aoi.total_aoi_sample_path([1], [3], [2], 5), "boolean"),
     (lambda: aoi.total_aoi_sample_paths([1], [3], [True], 5), "2-D"),
-    (lambda: aoi.peak_aoi_sample_path([1], [3], [True], 0), "horizon must be >= 1"),
-    (lambda: aoi.average_aoi(10, 0), "horizon must be >= 1"),
+    (lambda: aoi.peak_aoi_sample_path([1], [3], [True], 0), "horizon = 0: must be >= 1"),
+    (lambda: aoi.average_aoi(10, 0), "horizon = 0: must be >= 1"),
     (lambda: aoi.expected_total_aoi_exact([1], [3], [1.5], 5), r"\[0, 1\]"),
-    (lambda: aoi.expected_total_aoi_approx([1], [3], [0.5], -2), "horizon must be >= 0"),
+    (lambda: aoi.expected_total_aoi_approx([1], [3], [0.5], -2), "horizon = -2: must be >= 0"),
     (lambda: aoi.expected_total_aoi_exact([1], [3], [0.5], 5, -0.5), "initial_age"),
-    (lambda: aoi.aoi_gain(2, 3, 0.5, 4, 10), "previous_generation must be <= generation"),
-    (lambda: aoi.aoi_gain(5, 3, 0.5, 4, 10), "generation must be <= delivery"),
+    (lambda: aoi.aoi_gain(2, 3, 0.5, 4, 10), r"previous_generation = 3: must be <= generation = 2"),
+    (lambda: aoi.aoi_gain(5, 3, 0.5, 4, 10), "generation = 5: must be <= delivery = 4"),
     (lambda: aoi.expected_aoi_reduction(5, 6.5, 0.5, 8, 10), "expected_previous_generation"),
     (
         lambda: aoi.per_task_expected_total_aoi(
@@ -436,22 +444,31 @@ BAD_CALLS = [
             5,
             method="greedy",  # type: ignore[arg-type]
         ),
-        "method must be 'exact' or 'approx'",
+        "method = 'greedy': must be 'exact' or 'approx'",
     ),
     (lambda: aoi.per_task_expected_total_aoi([0, 1], [1], [2], [0.5], 2, 5), "same length"),
     (lambda: aoi.per_task_expected_total_aoi([2], [1], [2], [0.5], 2, 5), "task indices"),
-    (lambda: aoi.per_task_expected_total_aoi([0], [3], [2], [0.5], 1, 5), "task 0: generation"),
+    (
+        lambda: aoi.per_task_expected_total_aoi([0], [3], [2], [0.5], 1, 5),
+        r"generation = \[3\]: must be <= delivery.*\(task 0\)",
+    ),
     (lambda: aoi.per_task_expected_total_aoi([0], [1], [2], [0.5], 1, -1), "horizon"),
     (lambda: aoi.per_task_expected_total_aoi([0], [1], [2], [0.5], 2, 5, [1, 2, 3]), "shape"),
-    (lambda: aoi.periodic_expected_total_aoi(0, 1, 0.5, 3), "period must be >= 1"),
-    (lambda: aoi.periodic_expected_total_aoi(2, -1, 0.5, 3), "delay must be >= 0"),
-    (lambda: aoi.periodic_expected_total_aoi(2, 1, 1.2, 3), r"\[0, 1\]"),
-    (lambda: aoi.periodic_expected_total_aoi(2, 1, 0.5, 3, -4), "horizon must be >= 0"),
-    (lambda: aoi.periodic_long_run_average_aoi(2, 1, -0.1), "probability"),
+    (lambda: aoi_periodic.periodic_expected_total_aoi(0, 1, 0.5, 3), "period = 0: must be >= 1"),
+    (lambda: aoi_periodic.periodic_expected_total_aoi(2, -1, 0.5, 3), "delay = -1: must be >= 0"),
+    (lambda: aoi_periodic.periodic_expected_total_aoi(2, 1, 1.2, 3), r"\[0, 1\]"),
+    (
+        lambda: aoi_periodic.periodic_expected_total_aoi(2, 1, 0.5, 3, -4),
+        "horizon = -4: must be >= 0",
+    ),
+    (lambda: aoi_periodic.periodic_long_run_average_aoi(2, 1, -0.1), "probability"),
 ]
 
 
 @pytest.mark.parametrize(("call", "message"), BAD_CALLS)
 def test_bad_input_raises_value_error(call, message):
-    with pytest.raises(ValueError, match=message):
+    with pytest.raises(ValueError, match=message) as info:
         call()
+    # One line "field = value: reason", the field naming the argument.
+    assert isinstance(info.value, ArgumentError)
+    assert str(info.value).startswith(f"{info.value.field} ")

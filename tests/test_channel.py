@@ -16,6 +16,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import math
+import pickle
 from pathlib import Path
 
 import numpy as np
@@ -24,7 +25,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.typing import ArrayLike
 
+from aoi_des.errors import ArgumentError, FieldError
 from aoi_des.model import channel as ch
+from aoi_des.model import radio
 from aoi_des.model.channel import (
     ENVIRONMENT_PRESETS,
     SPEED_OF_LIGHT_MPS,
@@ -78,10 +81,10 @@ def test_al_hourani_urban_reference_values(
 
 def test_snr_and_rate_reference_values(urban: AlHouraniChannel) -> None:
     pl = urban.mean_pathloss_db((100.0, 0.0, 50.0), GROUND_BS)
-    rx = ch.received_power_dbm(20.0, pl)
-    snr = ch.snr_db(rx, -114.0)
+    rx = radio.received_power_dbm(20.0, pl)
+    snr = radio.snr_db(rx, -114.0)
     assert snr == pytest.approx(46.1647, abs=5e-5)
-    assert ch.rate_bps(snr, 1e6) == pytest.approx(1.53356e7, abs=50.0)
+    assert radio.rate_bps(snr, 1e6) == pytest.approx(1.53356e7, abs=50.0)
 
 
 def test_tr36777_uma_av_reference_values() -> None:
@@ -224,9 +227,9 @@ def test_methods_are_vectorised_over_positions(model: ch.ChannelModel) -> None:
 
 
 def test_bad_position_shapes_raise_value_error(urban: AlHouraniChannel) -> None:
-    with pytest.raises(ValueError, match=r"uav_m must have shape \(\.\.\., 3\)"):
+    with pytest.raises(ArgumentError, match=r"^uav_m = \(4, 2\): must have shape \(\.\.\., 3\)"):
         urban.mean_pathloss_db(np.zeros((4, 2)), GROUND_BS)
-    with pytest.raises(ValueError, match=r"bs_m must have shape"):
+    with pytest.raises(ArgumentError, match=r"^bs_m = \(2,\): must have shape"):
         ch.distance_m((1.0, 2.0, 3.0), (0.0, 0.0))
 
 
@@ -331,8 +334,8 @@ def test_tr36777_los_probability_in_0_1_and_non_increasing_in_d2d(
 @settings(deadline=None)
 @given(snr1=st.floats(-60.0, 80.0), step=st.floats(1e-3, 50.0), bandwidth=st.floats(1e3, 1e8))
 def test_rate_increases_with_snr(snr1: float, step: float, bandwidth: float) -> None:
-    r1 = ch.rate_bps(snr1, bandwidth)
-    r2 = ch.rate_bps(snr1 + step, bandwidth)
+    r1 = radio.rate_bps(snr1, bandwidth)
+    r2 = radio.rate_bps(snr1 + step, bandwidth)
     assert 0.0 < r1 < r2
     assert r1 == pytest.approx(bandwidth * math.log2(1 + 10 ** (snr1 / 10)), rel=1e-6)
 
@@ -401,8 +404,13 @@ def _range_error(model: ch.ChannelModel, uav: ArrayLike, bs: ArrayLike) -> Chann
         model.validate(uav, bs)
     err = info.value
     assert isinstance(err, ValueError)
+    assert isinstance(err, FieldError)
+    assert err.field == err.quantity
+    assert err.reason == f"outside the valid range {err.valid_range}"
     assert "\n" not in str(err)
     assert str(err).startswith(f"{model.name} channel: ")
+    again = pickle.loads(pickle.dumps(err))
+    assert str(again) == str(err) and again.quantity == err.quantity
     return err
 
 
@@ -498,22 +506,23 @@ def test_make_channel_preset_overrides_explicit_parameters() -> None:
 
 
 def test_make_channel_rejects_unknown_names_listing_valid_ones() -> None:
-    with pytest.raises(ValueError, match="unknown channel model 'free-space'") as info:
+    with pytest.raises(ArgumentError, match=r"^model = 'free-space': unknown channel") as info:
         make_channel("free-space", 2e9)
     for name in ch.MODEL_NAMES:
         assert name in str(info.value)
-    with pytest.raises(ValueError, match="unknown channel environment 'rural'") as info:
+    with pytest.raises(ArgumentError,
+                       match=r"^environment = 'rural': unknown channel environment") as info:
         make_channel("al-hourani", 2e9, environment="rural")
     for name in ("custom", "suburban", "urban", "dense-urban", "highrise"):
         assert name in str(info.value)
-    with pytest.raises(ValueError, match="suburban, urban, dense-urban, highrise"):
+    with pytest.raises(ArgumentError, match="suburban, urban, dense-urban, highrise"):
         AlHouraniChannel.from_environment("rural", 2e9)
-    with pytest.raises(ValueError, match="uma-av, umi-av, rma-av"):
+    with pytest.raises(ArgumentError, match=r"^variant = 'uma': .*uma-av, umi-av, rma-av"):
         Tr36777Channel(2e9, "uma")
 
 
 def test_make_channel_custom_needs_all_parameters() -> None:
-    with pytest.raises(ValueError, match="needs b, eta_nlos_db"):
+    with pytest.raises(ArgumentError, match=r"^environment = 'custom': .*needs b, eta_nlos_db"):
         make_channel("al-hourani", 2e9, a=12.0, eta_los_db=1.0)
 
 
@@ -536,7 +545,7 @@ def test_al_hourani_rejects_bad_parameters(kwargs: dict[str, object], field: str
         "eta_nlos_db": 20.0,
     }
     params.update(kwargs)
-    with pytest.raises(ValueError, match=f"AlHouraniChannel: {field} must be"):
+    with pytest.raises(ArgumentError, match=rf"^AlHouraniChannel.{field} = .*: must be"):
         AlHouraniChannel(**params)  # type: ignore[arg-type]
 
 
@@ -553,20 +562,89 @@ def test_channels_are_frozen(urban: AlHouraniChannel) -> None:
 
 
 def test_db_conversions() -> None:
-    assert ch.db_to_linear(30.0) == pytest.approx(1000.0, rel=1e-15)
-    assert ch.linear_to_db(1000.0) == pytest.approx(30.0, rel=1e-15)
+    assert radio.db_to_linear(30.0) == pytest.approx(1000.0, rel=1e-15)
+    assert radio.linear_to_db(1000.0) == pytest.approx(30.0, rel=1e-15)
     x = np.array([-20.0, 0.0, 3.0, 47.5])
-    np.testing.assert_allclose(ch.linear_to_db(ch.db_to_linear(x)), x, rtol=1e-14, atol=1e-14)
+    np.testing.assert_allclose(radio.linear_to_db(radio.db_to_linear(x)), x, rtol=1e-14, atol=1e-14)
 
 
 def test_link_budget_arithmetic() -> None:
-    assert ch.received_power_dbm(23.0, 100.0) == -77.0
-    assert ch.snr_db(-77.0, -114.0) == 37.0
-    assert ch.rate_bps(0.0, 1e6) == pytest.approx(1e6, rel=1e-15)  # log2(1 + 1) = 1
-    assert ch.rate_bps(10 * math.log10(3.0), 2e6) == pytest.approx(4e6, rel=1e-14)
+    assert radio.received_power_dbm(23.0, 100.0) == -77.0
+    assert radio.snr_db(-77.0, -114.0) == 37.0
+    assert radio.rate_bps(0.0, 1e6) == pytest.approx(1e6, rel=1e-15)  # log2(1 + 1) = 1
+    assert radio.rate_bps(10 * math.log10(3.0), 2e6) == pytest.approx(4e6, rel=1e-14)
     # low-SNR accuracy of the log1p form: W gamma / ln 2 to first order
-    assert ch.rate_bps(-100.0, 1e6) == pytest.approx(1e6 * 1e-10 / math.log(2), rel=1e-9)
-    assert ch.bits_per_slot(1.5e6, 0.5) == 7.5e5
+    assert radio.rate_bps(-100.0, 1e6) == pytest.approx(1e6 * 1e-10 / math.log(2), rel=1e-9)
+    assert radio.bits_per_slot(1.5e6, 0.5) == 7.5e5
     np.testing.assert_allclose(
-        ch.rate_bps(np.array([0.0, 10 * math.log10(3.0)]), 1e6), [1e6, 2e6], rtol=1e-14
+        radio.rate_bps(np.array([0.0, 10 * math.log10(3.0)]), 1e6), [1e6, 2e6], rtol=1e-14
     )
+
+
+# ---------------------------------------------------------------------------
+# Plane methods and scalar twins (the planner's slot-by-slot path)
+# ---------------------------------------------------------------------------
+
+
+def _random_plane_points(n: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    bs_height = rng.uniform(0.0, 40.0, n)
+    height = rng.uniform(23.0, 299.0, n)
+    horizontal = np.where(rng.random(n) < 0.1, 0.0, rng.uniform(0.0, 3900.0, n))
+    return horizontal, height - bs_height, height
+
+
+@pytest.mark.parametrize("model", [*ALL_MODELS, AlHouraniChannel(1e9, 12.0, 0.135, 1.0, 20.0)],
+                         ids=lambda m: f"{m.name}-{m.carrier_hz:g}")
+def test_scalar_twin_of_the_plane_pathloss_agrees_with_the_vector(
+    model: ch.ChannelModel,
+) -> None:
+    # The two twins differ only by the rounding of numpy's and math's
+    # elementary functions: relative 1e-12 is a thousand ulps of room.
+    horizontal, offset, height = _random_plane_points(2000, 11)
+    vec = model.mean_pathloss_plane_db(horizontal, offset, height)
+    sca = [model.mean_pathloss_plane_db_scalar(float(r), float(dz), float(z))
+           for r, dz, z in zip(horizontal, offset, height, strict=True)]
+    assert all(type(v) is float for v in sca)
+    np.testing.assert_allclose(sca, vec, rtol=1e-12, atol=0.0)
+
+
+@pytest.mark.parametrize("model", ALL_MODELS, ids=lambda m: m.name)
+def test_position_methods_are_the_plane_methods(model: ch.ChannelModel) -> None:
+    rng = np.random.default_rng(5)
+    uav = np.column_stack([rng.uniform(-900, 900, 50), rng.uniform(-900, 900, 50),
+                           rng.uniform(30, 290, 50)])
+    bs = np.array([5.0, -5.0, 25.0])
+    horizontal = np.hypot(uav[:, 0] - bs[0], uav[:, 1] - bs[1])
+    offset, height = uav[:, 2] - bs[2], uav[:, 2]
+    for method in METHODS:
+        plane = method.replace("_db", "_plane_db") if method != "los_probability" else \
+            "los_probability_plane"
+        np.testing.assert_array_equal(getattr(model, method)(uav, bs),
+                                      getattr(model, plane)(horizontal, offset, height))
+
+
+@settings(deadline=None)
+@given(snr=st.floats(-80.0, 90.0), bandwidth=st.floats(1e3, 1e8), slot=st.floats(1e-4, 1.0),
+       pathloss=st.floats(40.0, 200.0), tx=st.floats(-10.0, 40.0), noise=st.floats(-130.0, -60.0))
+def test_radio_scalar_twins_agree_with_the_vector_functions(
+    snr: float, bandwidth: float, slot: float, pathloss: float, tx: float, noise: float
+) -> None:
+    assert radio.received_power_dbm_scalar(tx, pathloss) == radio.received_power_dbm(tx, pathloss)
+    assert radio.snr_db_scalar(tx, noise) == radio.snr_db(tx, noise)
+    rate = radio.rate_bps_scalar(snr, bandwidth)
+    assert rate == pytest.approx(float(radio.rate_bps(snr, bandwidth)), rel=1e-12)
+    assert radio.bits_per_slot_scalar(rate, slot) == radio.bits_per_slot(rate, slot)
+    for threshold in (snr - 1.0, snr, snr + 1e-9):
+        vec = float(radio.slot_bits(snr, threshold, bandwidth, slot))
+        assert radio.slot_bits_scalar(snr, threshold, bandwidth, slot) == pytest.approx(
+            vec, rel=1e-12)
+
+
+def test_slot_bits_apply_the_threshold_of_eq8() -> None:
+    snr = np.array([9.999, 10.0, 20.0, np.nan])
+    bits = radio.slot_bits(snr, 10.0, 1e6, 0.01)
+    assert bits[0] == 0.0 and bits[3] == 0.0
+    assert bits[1] == pytest.approx(1e4 * math.log2(11.0), rel=1e-14)
+    assert [radio.slot_bits_scalar(float(x), 10.0, 1e6, 0.01) for x in snr] == pytest.approx(
+        list(bits), rel=1e-14)

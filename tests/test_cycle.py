@@ -44,11 +44,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from aoi_des import Scenario
-from aoi_des.planning import cycle as cy
-from aoi_des.model import geometry as geo
 from aoi_des.config.link import snr_db_at
-from aoi_des.planning.schedule import Cycle
+from aoi_des.model import geometry as geo
 from aoi_des.model.sensing import attempts_needed
+from aoi_des.planning import cycle as cy
+from aoi_des.planning import transmission as tr
+from aoi_des.planning.schedule import Cycle
 
 
 # --------------------------------------------------------------------------- #
@@ -310,9 +311,9 @@ def test_scalar_and_vectorised_transmission_profiles_agree(paper: Scenario) -> N
     starts = np.array([[150.0, 80.0, 25.0], [-90.0, -260.0, 25.0], [30.0, 5.0, 60.0],
                        [0.0, 0.0, 100.0]])
     need = 80e6
-    vec = cy.transmission_profile(paper, starts, need, max_slots=3000)
+    vec = tr.transmission_profile(paper, starts, need, max_slots=3000)
     for j, x in enumerate(starts):
-        sca = cy._transmission_profile_scalar(paper, x, need, 3000)
+        sca = tr.transmission_profile_scalar(paper, x, need, 3000)
         L = sca.bits.shape[0]
         np.testing.assert_allclose(sca.s[:, 0], vec.s[: L + 1, j], rtol=0, atol=1e-6)
         np.testing.assert_allclose(sca.z[:, 0], vec.z[: L + 1, j], rtol=0, atol=1e-6)

@@ -27,8 +27,8 @@ import aoi_des
 from aoi_des.model import aoi
 from aoi_des.engines import des
 from aoi_des.engines import vectorized
-from aoi_des.model import channel as ch
-from aoi_des.config.schema import scenario_from_dict
+from aoi_des.model import radio
+from aoi_des.config.scenario import scenario_from_dict
 from aoi_des.engines.chunk import simulate_chunk
 from aoi_des.engines.streams import replication_streams
 from aoi_des.planning.schedule import Cycle, Plan
@@ -319,7 +319,7 @@ def test_channel_tables_use_los_and_nlos_pathloss_not_their_mean() -> None:
     snr = sc.radio.tx_power_dbm - model.pathloss_nlos_db(pos, sc.bs_position_m) - sc.radio.noise_dbm
     np.testing.assert_allclose(tab.snr_nlos_db, snr, rtol=0, atol=1e-9)
     assert tab.bits_nlos[0] == 0.0 and tab.bits_los[0] > 0.0   # 1 km out: NLoS below gamma_th
-    rate = ch.rate_bps(tab.snr_los_db[-1], sc.radio.bandwidth_hz)
+    rate = radio.rate_bps(tab.snr_los_db[-1], sc.radio.bandwidth_hz)
     assert tab.bits_los[-1] == pytest.approx(rate * sc.timing.slot_s, rel=1e-12)
 
 

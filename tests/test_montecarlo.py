@@ -35,7 +35,7 @@ from scipy import stats
 import aoi_des
 from aoi_des.model import aoi
 from aoi_des.errors import AoiDesError
-from aoi_des.config.schema import scenario_from_dict
+from aoi_des.config.scenario import scenario_from_dict
 from aoi_des.engines.chunk import ChunkResult, simulate_chunk
 from aoi_des.engines import streams
 from aoi_des.engines.streams import replication_streams, sensing_uniforms

@@ -27,8 +27,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from aoi_des import AoiDesError, InfeasibleError, Plan, Scenario, expected_total_aoi, plan
-from aoi_des.planning import policies as pl
 from aoi_des.config.link import snr_db_at
+from aoi_des.errors import ArgumentError
+from aoi_des.planning import policies as pl
 
 # --------------------------------------------------------------------------- #
 # Independent references
@@ -344,17 +345,22 @@ def test_hopeless_sensing_parameter_with_the_paper_method(make_scenario) -> None
 
 
 def test_unknown_names_raise_aoi_des_error(paper: Scenario) -> None:
-    with pytest.raises(AoiDesError, match=r"unknown policy 'best'"):
+    with pytest.raises(ArgumentError, match=r"^policy = 'best': unknown policy") as info:
         plan(paper, "best")
-    with pytest.raises(AoiDesError, match="needs a sequence"):
+    assert info.value.field == "policy"
+    with pytest.raises(ArgumentError, match=r"^sequence: .*needs a sequence"):
         plan(paper, "sequence")
-    with pytest.raises(AoiDesError, match=r"task index 7 out of range 0\.\.4"):
+    with pytest.raises(ArgumentError,
+                       match=r"^sequence = \[0, 7\]: task index 7 out of range 0\.\.4"):
         plan(paper, "sequence", sequence=[0, 7])
-    with pytest.raises(AoiDesError, match="unknown dp_reward"):
+    with pytest.raises(ArgumentError, match=r"^dp_reward = 'exactly': unknown dp_reward") as info:
         plan(paper, "dp", dp_reward="exactly")
-    with pytest.raises(AoiDesError, match="unknown DP model"):
+    assert "did you mean 'exact'" in str(info.value)
+    with pytest.raises(ArgumentError, match=r"^kind = 'triplewise': unknown DP model"):
         pl.dp_model(paper, kind="triplewise")
-    with pytest.raises(AoiDesError, match="unknown method"):
+    with pytest.raises(ArgumentError, match=r"^dp_model_kind = 'triplewise': unknown DP model"):
+        plan(paper, "dp", dp_model_kind="triplewise")
+    with pytest.raises(ArgumentError, match=r"^method = 'median': unknown method"):
         expected_total_aoi(plan(paper.with_overrides({"timing.horizon_slots": 10}), "greedy"),
                            "median")
 
@@ -362,6 +368,8 @@ def test_unknown_names_raise_aoi_des_error(paper: Scenario) -> None:
 def test_unknown_cycle_method_raises_aoi_des_error(make_scenario) -> None:
     sc = make_scenario([(60.0, 30.0)], timing__horizon_slots=2000)
     with pytest.raises(AoiDesError):
+        plan(sc, "greedy", cycle_method="simplex")
+    with pytest.raises(ArgumentError, match=r"^cycle_method = 'simplex': unknown cycle method"):
         plan(sc, "greedy", cycle_method="simplex")
 
 
@@ -392,7 +400,7 @@ def test_transmission_keeps_the_minimum_separation(make_scenario) -> None:
 def test_blocked_dp_equals_the_slot_by_slot_recursion(kind: str, reward: str, horizon: int
                                                       ) -> None:
     """The blocked DP fill is an exact re-arrangement of the per-slot recursion."""
-    from aoi_des.config.schema import load_scenario
+    from aoi_des.config.scenario import load_scenario
 
     sc = load_scenario("paper", {"timing.horizon_slots": horizon})
     model = pl.dp_model(sc, None, kind)

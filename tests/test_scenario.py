@@ -25,11 +25,12 @@ import numpy as np
 import pytest
 
 from aoi_des import AoiDesError, ScenarioError, bundled_names, load_scenario
-from aoi_des.model.channel import AlHouraniChannel, Tr36777Channel
-from aoi_des.errors import UnknownKeyError
-from aoi_des.config.schema import bundled_dir, parse_override, scenario_from_dict
 from aoi_des.config.link import best_snr_in_envelope
-from aoi_des.config.scenario import SECTIONS, Scenario, Sensing, Task, Timing, Uav
+from aoi_des.config.scenario import Scenario, scenario_from_dict
+from aoi_des.config.schema import bundled_dir, parse_override
+from aoi_des.config.sections import SECTIONS, Sensing, Task, Timing, Uav
+from aoi_des.errors import UnknownKeyError
+from aoi_des.model.channel import AlHouraniChannel, Tr36777Channel
 
 
 # --------------------------------------------------------------------------- #

@@ -1,8 +1,22 @@
-"""Link budget of the UAV-BS uplink (Section II-C, eqs. (5)-(8)).
+"""Link budget of the UAV-BS uplink for a scenario (Section II-C, eqs. (5)-(9)).
 
-Ties a scenario's channel model (:mod:`aoi_des.channel`) to its BS and radio
-settings: mean pathloss (dB average of LoS and NLoS, eq. (5)), received power
-(eq. (6)), SNR, rate ``W log2(1 + SNR)`` (eq. (7)) and bits per slot.
+Ties a scenario's channel model (:mod:`aoi_des.model.channel`) to its BS and
+radio settings through the radio equations of :mod:`aoi_des.model.radio`:
+mean pathloss (dB average of LoS and NLoS, eq. (5)), received power
+(eq. (6)), SNR, rate ``W log2(1 + SNR)`` (eq. (7)) and the bits a slot
+carries above ``gamma_th`` (eqs. (8)-(9)). Nothing here re-derives a
+formula: every number comes from those two modules.
+
+Two views of the same link:
+
+* at UAV positions of shape ``(..., 3)`` [m] (:func:`snr_db_at`,
+  :func:`bits_per_slot_at`, :func:`link_budget`);
+* on the vertical plane through the antenna, from a signed radial coordinate
+  ``s`` (horizontal distance ``|s|`` to the antenna) and the height ``z``
+  [m] (:func:`plane_snr_db`, :func:`plane_bits_per_slot` and their
+  ``_scalar`` twins on Python floats). The mean SNR depends on the position
+  only through these two numbers, so the planner's transmission flights run
+  on this plane, one slot at a time through the scalar twins.
 """
 
 from __future__ import annotations
@@ -13,7 +27,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from aoi_des.model import channel as ch
+from aoi_des.model import radio
+from aoi_des.model.channel_base import distance_m, elevation_deg
 
 if TYPE_CHECKING:
     from aoi_des.config.scenario import Scenario
@@ -47,16 +62,74 @@ def snr_db_at(scenario: Scenario, uav_positions_m: ArrayLike) -> FloatArray:
     """Mean SNR [dB] at UAV positions of shape ``(..., 3)`` [m] (eqs. (5)-(6))."""
     pos = np.asarray(uav_positions_m, dtype=float)
     pl = scenario.channel_model.mean_pathloss_db(pos, scenario.bs_position_m)
-    rx = ch.received_power_dbm(scenario.radio.tx_power_dbm, pl)
-    return np.asarray(ch.snr_db(rx, scenario.radio.noise_dbm), dtype=float)
+    return _snr_from_pathloss(scenario, pl)
+
+
+def _snr_from_pathloss(scenario: Scenario, pathloss_db: ArrayLike) -> FloatArray:
+    rx = radio.received_power_dbm(scenario.radio.tx_power_dbm, pathloss_db)
+    return np.asarray(radio.snr_db(rx, scenario.radio.noise_dbm), dtype=float)
+
+
+def slot_bits(scenario: Scenario, snr_db: ArrayLike) -> FloatArray:
+    """Bits [bit] a slot of the scenario carries at mean SNRs [dB] (eqs. (7)-(9))."""
+    r = scenario.radio
+    return np.asarray(radio.slot_bits(snr_db, r.snr_threshold_db, r.bandwidth_hz,
+                                      scenario.timing.slot_s), dtype=float)
 
 
 def bits_per_slot_at(scenario: Scenario, uav_positions_m: ArrayLike) -> FloatArray:
-    """Bits sent in one slot [bit] at UAV positions, 0 where ``SNR < gamma_th`` (eqs. (7)-(8))."""
-    snr = snr_db_at(scenario, uav_positions_m)
-    rate = ch.rate_bps(snr, scenario.radio.bandwidth_hz)
-    bits = np.asarray(ch.bits_per_slot(rate, scenario.timing.slot_s), dtype=float)
-    return np.where(snr >= scenario.radio.snr_threshold_db, bits, 0.0)
+    """Bits sent in one slot [bit] at UAV positions, 0 where ``SNR < gamma_th`` (eqs. (7)-(9))."""
+    return slot_bits(scenario, snr_db_at(scenario, uav_positions_m))
+
+
+def plane_snr_db(scenario: Scenario, radial_m: ArrayLike, height_m: ArrayLike) -> FloatArray:
+    """Mean SNR [dB] on the vertical plane through the antenna (eqs. (5)-(6)).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Gives the channel model, the antenna height ``H`` and the radio.
+    radial_m : array_like
+        Signed radial coordinate ``s`` [m]: the horizontal distance to the
+        antenna is ``|s|`` (a flight may pass over the antenna).
+    height_m : array_like
+        UAV height ``z`` [m].
+
+    Returns
+    -------
+    ndarray
+        Mean SNR [dB], broadcast shape of the inputs.
+    """
+    z = np.asarray(height_m, dtype=float)
+    pl = scenario.channel_model.mean_pathloss_plane_db(np.abs(radial_m),
+                                                       z - scenario.bs.position_m[2], z)
+    return _snr_from_pathloss(scenario, pl)
+
+
+def plane_snr_db_scalar(scenario: Scenario, radial_m: float, height_m: float) -> float:
+    """Scalar twin of :func:`plane_snr_db` on Python floats [dB]."""
+    pl = scenario.channel_model.mean_pathloss_plane_db_scalar(
+        abs(radial_m), height_m - scenario.bs.position_m[2], height_m)
+    r = scenario.radio
+    return radio.snr_db_scalar(radio.received_power_dbm_scalar(r.tx_power_dbm, pl), r.noise_dbm)
+
+
+def plane_bits_per_slot(scenario: Scenario, radial_m: ArrayLike, height_m: ArrayLike
+                        ) -> FloatArray:
+    """Bits sent in one slot [bit] on the plane (:func:`plane_snr_db`), 0 below ``gamma_th``."""
+    return slot_bits(scenario, plane_snr_db(scenario, radial_m, height_m))
+
+
+def plane_bits_per_slot_scalar(scenario: Scenario, radial_m: float, height_m: float) -> float:
+    """Scalar twin of :func:`plane_bits_per_slot` on Python floats [bit]."""
+    return slot_bits_scalar(scenario, plane_snr_db_scalar(scenario, radial_m, height_m))
+
+
+def slot_bits_scalar(scenario: Scenario, snr_db: float) -> float:
+    """Bits [bit] a slot of the scenario carries at a mean SNR [dB] (eqs. (7)-(9))."""
+    r = scenario.radio
+    return radio.slot_bits_scalar(snr_db, r.snr_threshold_db, r.bandwidth_hz,
+                                  scenario.timing.slot_s)
 
 
 def link_budget(scenario: Scenario, uav_positions_m: ArrayLike) -> LinkBudget:
@@ -80,15 +153,14 @@ def link_budget(scenario: Scenario, uav_positions_m: ArrayLike) -> LinkBudget:
     bs = scenario.bs_position_m
     model = scenario.channel_model
     pl = np.asarray(model.mean_pathloss_db(pos, bs), dtype=float)
-    snr = np.asarray(ch.snr_db(ch.received_power_dbm(scenario.radio.tx_power_dbm, pl),
-                               scenario.radio.noise_dbm), dtype=float)
+    snr = _snr_from_pathloss(scenario, pl)
     return LinkBudget(
-        distance_m=np.asarray(ch.distance_m(pos, bs), dtype=float),
-        elevation_deg=np.asarray(ch.elevation_deg(pos, bs), dtype=float),
+        distance_m=np.asarray(distance_m(pos, bs), dtype=float),
+        elevation_deg=np.asarray(elevation_deg(pos, bs), dtype=float),
         los_probability=np.asarray(model.los_probability(pos, bs), dtype=float),
         pathloss_db=pl,
         snr_db=snr,
-        rate_bps=np.asarray(ch.rate_bps(snr, scenario.radio.bandwidth_hz), dtype=float),
+        rate_bps=np.asarray(radio.rate_bps(snr, scenario.radio.bandwidth_hz), dtype=float),
     )
 
 
@@ -135,3 +207,18 @@ def best_snr_in_envelope(scenario: Scenario) -> tuple[float, FloatArray]:
         if s2[j] > best:
             best, best_p = float(s2[j]), fine[j]
     return best, best_p
+
+
+__all__ = [
+    "LinkBudget",
+    "best_snr_in_envelope",
+    "bits_per_slot_at",
+    "link_budget",
+    "plane_bits_per_slot",
+    "plane_bits_per_slot_scalar",
+    "plane_snr_db",
+    "plane_snr_db_scalar",
+    "slot_bits",
+    "slot_bits_scalar",
+    "snr_db_at",
+]

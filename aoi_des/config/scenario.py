@@ -1,361 +1,85 @@
-"""Scenario parameters: frozen, validated dataclasses, one per concern.
+"""A complete scenario: the :class:`Scenario` record, its loader and its cross-field checks.
 
-A :class:`Scenario` gathers :class:`Timing`, :class:`BaseStation`,
-:class:`Uav`, :class:`Sensing`, :class:`Radio`, :class:`Channel`, the
-:class:`Task` list, and the options of the planner (:class:`Planner`) and of
-the simulated link (:class:`Link`). Scenarios are loaded from TOML files
-(:func:`load_scenario` in :mod:`aoi_des.io`); the dotted names of the fields
-(``"sensing.p_th"``) are both the file format and the override keys.
+A :class:`Scenario` gathers one object of each section of
+:mod:`aoi_des.config.sections` and the task list. Scenarios are loaded from
+TOML files or bundled names (:func:`load_scenario`) or built from a nested
+dict in the file layout (:func:`scenario_from_dict`); the file format itself
+(keys, types, overrides) is :mod:`aoi_des.config.schema`. After the sections'
+own checks, :func:`validate_scenario` runs the checks that involve several
+fields: positions inside the channel model's validity range, the start away
+from the antenna, and a ``gamma_th`` that some point of the flight envelope
+reaches.
 
-Every constructor validates its values and raises
-:class:`~aoi_des.errors.ScenarioError` naming the dotted field and the value.
+A scenario remembers where it came from (``source``) and the dotted-key
+overrides applied to it (``overrides``); these two do not take part in
+equality, and :meth:`Scenario.digest` identifies the parameters alone.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
+import hashlib
+import json
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from aoi_des.config.link import best_snr_in_envelope
+from aoi_des.config.schema import (
+    coerce_value,
+    merged_document,
+    parse_section,
+    parse_tasks,
+    resolve_source,
+)
+from aoi_des.config.sections import (
+    SECTIONS,
+    BaseStation,
+    Channel,
+    Link,
+    Planner,
+    Radio,
+    Sensing,
+    Task,
+    Timing,
+    Uav,
+    check_vector,
+)
 from aoi_des.errors import ScenarioError
-
-CHANNEL_MODELS = ("al-hourani", "3gpp-uma-av", "3gpp-umi-av", "3gpp-rma-av")
-ENVIRONMENTS = ("custom", "suburban", "urban", "dense-urban", "highrise")
-CYCLE_METHODS = ("paper", "threshold", "brute-force")
-DP_REWARDS = ("exact", "approx")
-DP_MODELS = ("reference", "pairwise")
-
-
-def _finite(fld: str, value: float) -> None:
-    if not math.isfinite(value):
-        raise ScenarioError(fld, value, "must be a finite number")
-
-
-def _positive(fld: str, value: float) -> None:
-    _finite(fld, value)
-    if value <= 0:
-        raise ScenarioError(fld, value, "must be > 0")
-
-
-def _non_negative(fld: str, value: float) -> None:
-    _finite(fld, value)
-    if value < 0:
-        raise ScenarioError(fld, value, "must be >= 0")
-
-
-def _vector(fld: str, value: tuple[float, ...], n: int) -> None:
-    if len(value) != n:
-        raise ScenarioError(fld, list(value), f"must have {n} components")
-    for v in value:
-        if not math.isfinite(v):
-            raise ScenarioError(fld, list(value), "components must be finite numbers")
-
-
-def _choice(fld: str, value: str, choices: tuple[str, ...]) -> None:
-    if value not in choices:
-        raise ScenarioError(fld, value, f"must be one of {', '.join(choices)}")
-
-
-@dataclass(frozen=True)
-class Timing:
-    """Slotted time (Section II-A; Table I).
-
-    Attributes
-    ----------
-    slot_s : float
-        Slot length [s] (Table I: 10 ms).
-    horizon_slots : int
-        Horizon ``T`` [slots]; the AoI is summed over t = 1..T.
-    initial_age_slots : int
-        ``A_n(0)`` [slots] (the paper: 0).
-    """
-
-    slot_s: float = 0.01
-    horizon_slots: int = 30_000
-    initial_age_slots: int = 0
-
-    def __post_init__(self) -> None:
-        _positive("timing.slot_s", self.slot_s)
-        if self.horizon_slots < 1:
-            raise ScenarioError("timing.horizon_slots", self.horizon_slots, "must be >= 1")
-        if self.initial_age_slots < 0:
-            raise ScenarioError("timing.initial_age_slots", self.initial_age_slots, "must be >= 0")
-
-
-@dataclass(frozen=True)
-class BaseStation:
-    """The BS antenna at ``(0, 0, H)`` (Section II-A).
-
-    Attributes
-    ----------
-    position_m : tuple of 3 floats
-        Antenna position [m].
-    min_separation_m : float
-        Smallest UAV-antenna distance the planner allows [m]. The paper's
-        ``H`` equals ``h_min``, so without it the UAV could reach the antenna,
-        where the pathloss diverges; not in the paper.
-    """
-
-    position_m: tuple[float, float, float] = (0.0, 0.0, 25.0)
-    min_separation_m: float = 10.0
-
-    def __post_init__(self) -> None:
-        _vector("bs.position_m", self.position_m, 3)
-        if self.position_m[2] < 0:
-            raise ScenarioError("bs.position_m", list(self.position_m), "height must be >= 0")
-        _positive("bs.min_separation_m", self.min_separation_m)
-
-
-@dataclass(frozen=True)
-class Uav:
-    """UAV kinematics, eq. (1): ``||v|| <= v_max``, ``h_min <= z <= h_max``.
-
-    Attributes
-    ----------
-    max_speed_mps : float
-        ``v_max`` [m/s] (Table I: 20).
-    min_height_m, max_height_m : float
-        ``h_min``, ``h_max`` [m] (Table I: 25, 100).
-    start_m : tuple of 3 floats
-        Position at t = 0 [m].
-    """
-
-    max_speed_mps: float = 20.0
-    min_height_m: float = 25.0
-    max_height_m: float = 100.0
-    start_m: tuple[float, float, float] = (0.0, 0.0, 100.0)
-
-    def __post_init__(self) -> None:
-        _positive("uav.max_speed_mps", self.max_speed_mps)
-        _positive("uav.min_height_m", self.min_height_m)
-        _positive("uav.max_height_m", self.max_height_m)
-        if self.min_height_m > self.max_height_m:
-            raise ScenarioError(
-                "uav.min_height_m",
-                self.min_height_m,
-                f"must be <= uav.max_height_m = {self.max_height_m}",
-            )
-        _vector("uav.start_m", self.start_m, 3)
-        z = self.start_m[2]
-        if not self.min_height_m <= z <= self.max_height_m:
-            raise ScenarioError(
-                "uav.start_m",
-                list(self.start_m),
-                f"height must be in [uav.min_height_m, uav.max_height_m] = "
-                f"[{self.min_height_m}, {self.max_height_m}]",
-            )
-
-
-@dataclass(frozen=True)
-class Sensing:
-    """Probabilistic sensing, eqs. (2)-(4).
-
-    Attributes
-    ----------
-    xi_per_m : float
-        ``xi`` [1/m] in ``p = exp(-xi d)`` (Table I: 0.01).
-    attempt_slots : int
-        ``t0`` [slots] per attempt (Table I: 2).
-    data_per_attempt_bits : float
-        Data produced by one attempt, ``R_s t0`` [bit] (Table I: 20 Mb).
-    p_th : float
-        Threshold on the update success probability, in (0, 1).
-    """
-
-    xi_per_m: float = 0.01
-    attempt_slots: int = 2
-    data_per_attempt_bits: float = 20e6
-    p_th: float = 0.99
-
-    def __post_init__(self) -> None:
-        _non_negative("sensing.xi_per_m", self.xi_per_m)
-        if self.attempt_slots < 1:
-            raise ScenarioError("sensing.attempt_slots", self.attempt_slots, "must be >= 1")
-        _positive("sensing.data_per_attempt_bits", self.data_per_attempt_bits)
-        _finite("sensing.p_th", self.p_th)
-        if not 0.0 < self.p_th < 1.0:
-            raise ScenarioError("sensing.p_th", self.p_th, "must be in (0, 1)")
-
-
-@dataclass(frozen=True)
-class Radio:
-    """Uplink radio (Section II-C, eqs. (6)-(8)).
-
-    Attributes
-    ----------
-    carrier_hz : float
-        Carrier frequency ``f`` [Hz].
-    bandwidth_hz : float
-        Subchannel bandwidth ``W_B`` [Hz] (Table I: 1 MHz).
-    tx_power_dbm : float
-        UAV transmit power ``P_T`` [dBm].
-    noise_dbm : float
-        Noise power ``sigma^2`` over the subchannel [dBm].
-    snr_threshold_db : float
-        ``gamma_th`` [dB]; a slot carries data only when ``SNR >= gamma_th`` (eq. (8)).
-    """
-
-    carrier_hz: float = 1e9
-    bandwidth_hz: float = 1e6
-    tx_power_dbm: float = 23.0
-    noise_dbm: float = -96.0
-    snr_threshold_db: float = 10.0
-
-    def __post_init__(self) -> None:
-        _positive("radio.carrier_hz", self.carrier_hz)
-        _positive("radio.bandwidth_hz", self.bandwidth_hz)
-        _finite("radio.tx_power_dbm", self.tx_power_dbm)
-        _finite("radio.noise_dbm", self.noise_dbm)
-        _finite("radio.snr_threshold_db", self.snr_threshold_db)
-
-
-@dataclass(frozen=True)
-class Channel:
-    """Air-to-ground channel model selection.
-
-    Attributes
-    ----------
-    model : str
-        ``"al-hourani"`` (the paper, Al-Hourani et al. 2014) or one of the
-        3GPP TR 36.777 aerial-UE models ``"3gpp-uma-av"``, ``"3gpp-umi-av"``,
-        ``"3gpp-rma-av"``.
-    environment : str
-        For ``al-hourani``: ``"custom"`` (use ``a``, ``b``, ``eta_*``) or a
-        preset (``suburban``, ``urban``, ``dense-urban``, ``highrise``) whose
-        values replace them.
-    a, b : float
-        Environment parameters of the LoS probability (elevation in degrees).
-    eta_los_db, eta_nlos_db : float
-        Excess pathloss of LoS and NLoS links [dB].
-    """
-
-    model: str = "al-hourani"
-    environment: str = "custom"
-    a: float = 12.0
-    b: float = 0.135
-    eta_los_db: float = 1.0
-    eta_nlos_db: float = 20.0
-
-    def __post_init__(self) -> None:
-        _choice("channel.model", self.model, CHANNEL_MODELS)
-        _choice("channel.environment", self.environment, ENVIRONMENTS)
-        _positive("channel.a", self.a)
-        _positive("channel.b", self.b)
-        _finite("channel.eta_los_db", self.eta_los_db)
-        _finite("channel.eta_nlos_db", self.eta_nlos_db)
-
-
-@dataclass(frozen=True)
-class Task:
-    """A sensing task: one ground target at ``(x_n, y_n, 0)``.
-
-    Attributes
-    ----------
-    position_m : tuple of 2 floats
-        Target position on the ground [m].
-    name : str
-        Label used in tables and plots (default ``"task<i>"``).
-    """
-
-    position_m: tuple[float, float]
-    name: str = ""
-
-
-@dataclass(frozen=True)
-class Planner:
-    """Options of the optimizer (Sections IV and V); not in the paper's Table I.
-
-    Attributes
-    ----------
-    cycle_method : str
-        ``"paper"``: the paper's iteration (transcendental equation for the
-        flight time, enumeration of ``T_s``, transmission recomputed, repeat);
-        ``"threshold"``: aoi-des's fast search that flies only as far as
-        each number of attempts needs (near the brute-force optimum, see
-        analysis/cycle_methods.py); ``"brute-force"``: exhaustive search of
-        (flight slots, attempts).
-    dp_reward : str
-        Reward of a cycle in the DP: ``"exact"`` (the exact reduction of the
-        expected total AoI, ``P (g - E[G]) (T - d + 1)``) or ``"approx"`` (the
-        paper's AoI gain ``P (g - g_prev) (T - d + 1)``).
-    dp_model : str
-        The DP's cycle-duration model: ``"reference"`` (the paper's
-        independence assumption: every cycle from one reference position,
-        O(N T)) or ``"pairwise"`` (a cycle's duration depends on the previous
-        task, whose transmission end is where it starts; O(N^2 T)).
-    tolerance : float
-        Stop the paper's iteration when ``G_avg`` changes by less than this
-        (relative) [-].
-    max_iterations : int
-        Cap on the paper's iterations.
-    """
-
-    cycle_method: str = "paper"
-    dp_reward: str = "exact"
-    dp_model: str = "pairwise"
-    tolerance: float = 1e-9
-    max_iterations: int = 50
-
-    def __post_init__(self) -> None:
-        _choice("planner.cycle_method", self.cycle_method, CYCLE_METHODS)
-        _choice("planner.dp_reward", self.dp_reward, DP_REWARDS)
-        _choice("planner.dp_model", self.dp_model, DP_MODELS)
-        _positive("planner.tolerance", self.tolerance)
-        if self.max_iterations < 1:
-            raise ScenarioError("planner.max_iterations", self.max_iterations, "must be >= 1")
-
-
-@dataclass(frozen=True)
-class Link:
-    """Parameters of the stochastic link models of the simulator (not in the paper).
-
-    Attributes
-    ----------
-    block_slots : int
-        Length of a fading block [slots] over which the LoS/NLoS state (and
-        the shadowing) stays constant.
-    shadowing_los_db, shadowing_nlos_db : float
-        Standard deviation of the log-normal shadowing [dB] of each state for
-        the ``los-nlos-shadowing`` link. Defaults from 3GPP TR 36.777 Table
-        B-2 (UMa-AV): LoS ``4.64 exp(-0.0066 h_UT)`` dB, about 4 dB at
-        25-50 m, NLoS 6 dB.
-    """
-
-    block_slots: int = 10
-    shadowing_los_db: float = 4.0
-    shadowing_nlos_db: float = 6.0
-
-    def __post_init__(self) -> None:
-        if self.block_slots < 1:
-            raise ScenarioError("link.block_slots", self.block_slots, "must be >= 1")
-        _non_negative("link.shadowing_los_db", self.shadowing_los_db)
-        _non_negative("link.shadowing_nlos_db", self.shadowing_nlos_db)
-
-
-SECTIONS: dict[str, type] = {
-    "timing": Timing,
-    "bs": BaseStation,
-    "uav": Uav,
-    "sensing": Sensing,
-    "radio": Radio,
-    "channel": Channel,
-    "planner": Planner,
-    "link": Link,
-}
+from aoi_des.model.channel import AlHouraniChannel, ChannelRangeError, make_channel
+from aoi_des.model.tr36777 import Tr36777Channel
 
 
 @dataclass(frozen=True)
 class Scenario:
     """A complete, validated scenario.
 
-    Build it with :func:`aoi_des.load_scenario`; it is immutable (use
-    :meth:`with_overrides` to derive a variant). Cross-field checks
-    (channel validity ranges, duplicate tasks, reachable ``gamma_th``) run in
-    :func:`aoi_des.io.validate_scenario`, called by the loader.
+    Build it with :func:`load_scenario` or :func:`scenario_from_dict`; it is
+    immutable (use :meth:`with_overrides` to derive a variant). The sections
+    check their own fields and the constructor checks the task list;
+    the cross-field checks (channel validity ranges, reachable ``gamma_th``)
+    run in :func:`validate_scenario`, called by the loaders.
+
+    Attributes
+    ----------
+    name, description : str
+        Label and free text of the scenario.
+    timing, bs, uav, sensing, radio, channel, planner, link
+        The sections (:mod:`aoi_des.config.sections`).
+    tasks : tuple of Task
+        The ground targets, at least one, no two at the same position.
+    source : str
+        Metadata: the file path or bundled name the scenario was loaded from
+        (``"<dict>"`` for :func:`scenario_from_dict` without one). Not part of
+        equality.
+    overrides : tuple of (str, Any)
+        Metadata: the dotted-key overrides applied on top of the source, in
+        order (:meth:`with_overrides` appends). Not part of equality; the
+        values are already in the sections.
     """
 
     name: str
@@ -369,12 +93,14 @@ class Scenario:
     planner: Planner = field(default_factory=Planner)
     link: Link = field(default_factory=Link)
     description: str = ""
+    source: str = field(default="", compare=False)
+    overrides: tuple[tuple[str, Any], ...] = field(default=(), compare=False)
 
     def __post_init__(self) -> None:
         if len(self.tasks) < 1:
             raise ScenarioError("tasks", [], "at least one [[tasks]] table is needed")
         for i, t in enumerate(self.tasks):
-            _vector(f"tasks[{i}].position_m", t.position_m, 2)
+            check_vector(f"tasks[{i}].position_m", t.position_m, 2)
         seen: dict[tuple[float, float], int] = {}
         for i, t in enumerate(self.tasks):
             key = (float(t.position_m[0]), float(t.position_m[1]))
@@ -418,10 +144,8 @@ class Scenario:
         return np.asarray(self.bs.position_m, dtype=float)
 
     @cached_property
-    def channel_model(self) -> Any:
-        """The channel object (:mod:`aoi_des.channel`) described by ``channel`` and ``radio``."""
-        from aoi_des.model.channel import make_channel
-
+    def channel_model(self) -> AlHouraniChannel | Tr36777Channel:
+        """The channel model (:mod:`aoi_des.model.channel`) of ``channel`` and ``radio``."""
         c = self.channel
         return make_channel(
             c.model,
@@ -434,7 +158,7 @@ class Scenario:
         )
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain nested dict in the TOML file's layout (tuples as lists)."""
+        """Plain nested dict in the TOML file's layout (tuples as lists); no metadata."""
 
         def conv(v: Any) -> Any:
             if isinstance(v, tuple):
@@ -453,11 +177,24 @@ class Scenario:
         ]
         return out
 
-    def with_overrides(self, overrides: dict[str, Any]) -> Scenario:
-        """A new validated scenario with dotted-key overrides applied."""
-        from aoi_des.config.schema import scenario_from_dict
+    def digest(self) -> str:
+        """SHA-256 (hex) of the canonical JSON of :meth:`to_dict`, for result metadata.
 
-        return scenario_from_dict(self.to_dict(), overrides=overrides, source=self.name)
+        Canonical: keys sorted, no white space, ASCII. Two scenarios with
+        equal parameters have the same digest, whatever their ``source`` and
+        ``overrides``.
+        """
+        text = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"),
+                          ensure_ascii=True)
+        return hashlib.sha256(text.encode("ascii")).hexdigest()
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> Scenario:
+        """A new validated scenario with dotted-key overrides applied.
+
+        The result keeps this scenario's ``source``; its ``overrides`` are
+        this scenario's followed by the new ones.
+        """
+        return _from_dict(self.to_dict(), overrides, self.source, True, self.overrides)
 
     def __getstate__(self) -> dict[str, Any]:
         # cached_property values (numpy arrays, channel objects) are rebuilt
@@ -467,3 +204,133 @@ class Scenario:
     def __setstate__(self, state: dict[str, Any]) -> None:
         for k, v in state.items():
             object.__setattr__(self, k, v)
+
+
+# ---------------------------------------------------------------------------
+# Loading and cross-field checks
+# ---------------------------------------------------------------------------
+
+
+def _from_dict(doc: Mapping[str, Any], overrides: Mapping[str, Any] | None, source: str,
+               check_reachability: bool, earlier: tuple[tuple[str, Any], ...] = ()) -> Scenario:
+    d = merged_document(doc, overrides)
+    sections = {sec: parse_section(sec, d.get(sec, {})) for sec in SECTIONS}
+    tasks = parse_tasks(d.get("tasks", []))
+    name = coerce_value("name", d.get("name", Path(source).stem), str)
+    description = coerce_value("description", d.get("description", ""), str)
+    sc = Scenario(name=name, description=description, tasks=tasks, source=source,
+                  overrides=(*earlier, *(overrides or {}).items()), **sections)
+    validate_scenario(sc, check_reachability=check_reachability)
+    return sc
+
+
+def scenario_from_dict(
+    doc: Mapping[str, Any],
+    overrides: Mapping[str, Any] | None = None,
+    source: str = "<dict>",
+    check_reachability: bool = True,
+) -> Scenario:
+    """Build and validate a Scenario from a nested dict in the file layout.
+
+    Parameters
+    ----------
+    doc : mapping
+        Parsed TOML document.
+    overrides : mapping of str to value, optional
+        Dotted keys (``{"radio.snr_threshold_db": 20}``) applied on top, in
+        order; recorded in ``Scenario.overrides``.
+    source : str
+        Where the document came from (``Scenario.source``, and the default
+        name: its stem).
+    check_reachability : bool
+        Run the ``gamma_th`` reachability check (costs a few ms).
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the dotted field and the value
+        (:class:`~aoi_des.errors.UnknownKeyError` for an unknown key).
+    """
+    return _from_dict(doc, overrides, source, check_reachability)
+
+
+def validate_scenario(sc: Scenario, check_reachability: bool = True) -> None:
+    """Cross-field checks: channel validity ranges and a reachable ``gamma_th``.
+
+    Raises
+    ------
+    ScenarioError
+        Naming the field to blame: the envelope heights, the start or a task
+        position outside the channel model's range, a start inside the
+        minimum separation, or ``radio.snr_threshold_db`` when no point of
+        the envelope reaches it (with the best SNR and where).
+    """
+    model = sc.channel_model
+    bs = sc.bs_position_m
+    h0, h1 = sc.uav.min_height_m, sc.uav.max_height_m
+    # The envelope's heights first (next to the antenna, at the minimum
+    # separation), so that a height outside the model's range is blamed on
+    # the height and not on the first task.
+    checks: list[tuple[str, Any, np.ndarray]] = [
+        ("uav.min_height_m", h0, np.array([bs[0] + sc.bs.min_separation_m, bs[1], h0])),
+        ("uav.max_height_m", h1, np.array([bs[0] + sc.bs.min_separation_m, bs[1], h1])),
+        ("uav.start_m", list(sc.uav.start_m), np.asarray(sc.uav.start_m, dtype=float)),
+    ]
+    for i, t in enumerate(sc.tasks):
+        x, y = t.position_m
+        checks.append((f"tasks[{i}].position_m", [x, y], np.array([[x, y, h0], [x, y, h1]])))
+    for fld, value, pts in checks:
+        try:
+            model.validate(pts, bs)
+        except ChannelRangeError as e:
+            raise ScenarioError(fld, value, f"outside the {sc.channel.model} model's range: {e}") \
+                from None
+    if np.linalg.norm(np.asarray(sc.uav.start_m) - bs) < sc.bs.min_separation_m:
+        raise ScenarioError("uav.start_m", list(sc.uav.start_m),
+                            f"closer to the BS than bs.min_separation_m = {sc.bs.min_separation_m}")
+    if check_reachability:
+        best, where = best_snr_in_envelope(sc)
+        if best < sc.radio.snr_threshold_db:
+            raise ScenarioError(
+                "radio.snr_threshold_db",
+                sc.radio.snr_threshold_db,
+                f"unreachable: the best mean SNR in the flight envelope is {best:.2f} dB, at "
+                f"({where[0]:.1f}, {where[1]:.1f}, {where[2]:.1f}) m",
+            )
+
+
+def load_scenario(
+    source: str | Path | None = None, overrides: Mapping[str, Any] | None = None
+) -> Scenario:
+    """Load a validated scenario.
+
+    Parameters
+    ----------
+    source : str or Path, optional
+        Path to a TOML file, or the name of a bundled scenario (``"paper"``,
+        ``"uma_av"``, ...). None: the default paper scenario.
+    overrides : mapping, optional
+        Dotted keys to values, e.g. ``{"radio.snr_threshold_db": 20}``.
+
+    Returns
+    -------
+    Scenario
+        With ``source`` the path or bundled name and ``overrides`` the
+        given overrides.
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the field and the value.
+    """
+    doc, src = resolve_source(source)
+    return scenario_from_dict(doc, overrides=overrides, source=src)
+
+
+__all__ = [
+    "SECTIONS",
+    "Scenario",
+    "load_scenario",
+    "scenario_from_dict",
+    "validate_scenario",
+]

@@ -96,8 +96,9 @@ import numpy as np
 import simpy
 from numpy.typing import NDArray
 
-from aoi_des.model import channel as ch
+from aoi_des.model import radio
 from aoi_des.errors import SimulationError
+from aoi_des.planning.schedule import check_plan
 
 if TYPE_CHECKING:
     from aoi_des.planning.schedule import Cycle, Plan
@@ -214,64 +215,6 @@ class ReplicationResult:
     successful: int
     delivered: int
     trace: Trace | None = None
-
-
-# --------------------------------------------------------------------------- #
-# Plan checks
-# --------------------------------------------------------------------------- #
-def check_plan(plan: Plan, need_positions: bool = False) -> None:
-    """Check that a plan can be executed as the engines assume.
-
-    Each cycle must satisfy ``0 <= F <= S <= g <= d``, ``d >= 1``, ``g - S = omega t0``,
-    ``omega >= 0``, ``0 <= p <= 1``, a task index in range, and start no
-    earlier than the previous cycle's delivery (one UAV). Synthetic plans
-    built from :class:`~aoi_des.plan.Cycle` objects are checked the same way
-    as planned ones.
-
-    Parameters
-    ----------
-    plan : Plan
-    need_positions : bool
-        Also require ``positions_m`` of shape ``(d - F + 1, 3)`` (the
-        stochastic links replay them).
-
-    Raises
-    ------
-    SimulationError
-        Naming the first offending cycle.
-    """
-    sc = plan.scenario
-    t0 = sc.sensing.attempt_slots
-    prev_d = None
-    for i, c in enumerate(plan.cycles):
-        arg = f"plan.cycles[{i}]"
-        if not 0 <= c.task < sc.n_tasks:
-            raise SimulationError(arg, c.task, f"task index out of range 0..{sc.n_tasks - 1}")
-        if not (0 <= c.start_slot <= c.sensing_start_slot <= c.generation_slot
-                <= c.delivery_slot):
-            raise SimulationError(
-                arg, (c.start_slot, c.sensing_start_slot, c.generation_slot, c.delivery_slot),
-                "needs 0 <= start <= sensing start <= generation <= delivery")
-        if c.delivery_slot < 1:
-            # Instant 0 holds the initial age A(0) = a0 (aoi_des.aoi's convention).
-            raise SimulationError(arg, c.delivery_slot, "delivery must be >= 1")
-        if c.attempts < 0 or c.generation_slot - c.sensing_start_slot != c.attempts * t0:
-            raise SimulationError(
-                arg, c.attempts,
-                f"generation - sensing start must equal attempts x t0 = attempts x {t0}")
-        if not 0.0 <= c.attempt_probability <= 1.0:
-            raise SimulationError(arg, c.attempt_probability,
-                                  "attempt_probability must lie in [0, 1]")
-        if prev_d is not None and c.start_slot < prev_d:
-            raise SimulationError(arg, c.start_slot,
-                                  f"starts before the previous cycle's delivery {prev_d}")
-        if need_positions:
-            shape = np.shape(c.positions_m)
-            if shape != (c.delivery_slot - c.start_slot + 1, 3):
-                raise SimulationError(
-                    arg, shape, "positions_m must have shape (delivery - start + 1, 3) for a "
-                    "stochastic link")
-        prev_d = c.delivery_slot
 
 
 # --------------------------------------------------------------------------- #
@@ -454,7 +397,7 @@ class CycleChannel:
 def _slot_bits(scenario: Scenario, snr_db: NDArray[np.float64]) -> NDArray[np.float64]:
     """Bits per slot [bit] at SNRs [dB]: ``W log2(1 + SNR) slot_s``, 0 below ``gamma_th``."""
     r = scenario.radio
-    bits = np.asarray(ch.bits_per_slot(ch.rate_bps(snr_db, r.bandwidth_hz),
+    bits = np.asarray(radio.bits_per_slot(radio.rate_bps(snr_db, r.bandwidth_hz),
                                        scenario.timing.slot_s), dtype=float)
     return np.where(snr_db >= r.snr_threshold_db, bits, 0.0)
 
@@ -474,8 +417,8 @@ def channel_tables(plan: Plan) -> tuple[CycleChannel, ...]:
         p_los = np.asarray(model.los_probability(pos, bs), dtype=float).reshape(-1)
         snr = []
         for pl in (model.pathloss_los_db(pos, bs), model.pathloss_nlos_db(pos, bs)):
-            rx = ch.received_power_dbm(sc.radio.tx_power_dbm, pl)
-            snr.append(np.asarray(ch.snr_db(rx, sc.radio.noise_dbm), dtype=float).reshape(-1))
+            rx = radio.received_power_dbm(sc.radio.tx_power_dbm, pl)
+            snr.append(np.asarray(radio.snr_db(rx, sc.radio.noise_dbm), dtype=float).reshape(-1))
         out.append(CycleChannel(p_los, snr[0], snr[1], _slot_bits(sc, snr[0]),
                                 _slot_bits(sc, snr[1])))
     return tuple(out)

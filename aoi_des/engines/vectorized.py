@@ -41,7 +41,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from aoi_des.model import aoi
-from aoi_des.engines.des import SimulationError, check_plan
+from aoi_des.engines.des import SimulationError
+from aoi_des.planning.schedule import check_plan
 
 if TYPE_CHECKING:
     from aoi_des.planning.schedule import Plan

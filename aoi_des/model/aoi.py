@@ -49,7 +49,11 @@ view of Section III.
 Ages are in slots; a total AoI (a sum of ages over slots) is also quoted in
 slots, as in [1]. Slots (generation, delivery, horizon, period, delay) must be
 integer-valued; integer-valued floats are accepted. Every function raises
-``ValueError`` with a message naming the offending argument on bad input.
+:class:`~aoi_des.errors.ArgumentError` (a ``ValueError``) naming the offending
+argument, its value and the reason on bad input.
+
+The closed forms of periodic updates, against which these functions are
+tested, are in :mod:`aoi_des.model.aoi_periodic`.
 
 References
 ----------
@@ -60,12 +64,22 @@ References
 
 from __future__ import annotations
 
-import math
-import numbers
 from typing import Literal
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
+
+from aoi_des.errors import ArgumentError
+from aoi_des.model._aoi_args import (
+    FloatArray,
+    IntArray,
+    baseline_total,
+    expectation_args,
+    int_array,
+    int_scalar,
+    probability_array,
+    sample_args,
+)
 
 __all__ = [
     "aoi_gain",
@@ -77,130 +91,14 @@ __all__ = [
     "expected_total_aoi_exact",
     "peak_aoi_sample_path",
     "per_task_expected_total_aoi",
-    "periodic_expected_total_aoi",
-    "periodic_long_run_average_aoi",
     "total_aoi_sample_path",
     "total_aoi_sample_paths",
 ]
-
-IntArray = NDArray[np.int64]
-FloatArray = NDArray[np.float64]
-
-#: Below this success probability the periodic closed form is evaluated term by
-#: term (see :func:`periodic_expected_total_aoi`).
-_SMALL_PROBABILITY = 1e-4
-
-
-# --------------------------------------------------------------------------- #
-# Validation helpers
-# --------------------------------------------------------------------------- #
-def _int_array(name: str, values: ArrayLike, ndim: int | None = 1) -> IntArray:
-    """Integer-valued array of slots as int64; ``ndim=None`` keeps any shape."""
-    arr = np.asarray(values)
-    if ndim is not None and arr.ndim != ndim:
-        raise ValueError(f"{name} must be a {ndim}-D array, got shape {arr.shape}")
-    if arr.size == 0:
-        return arr.astype(np.int64)
-    if arr.dtype == bool or arr.dtype.kind not in "iuf":
-        raise ValueError(f"{name} must hold integer slot numbers, got dtype {arr.dtype}")
-    if arr.dtype.kind == "f":
-        if not np.all(np.isfinite(arr)):
-            raise ValueError(f"{name} must be finite, got {arr!r}")
-        if not np.all(arr == np.round(arr)):
-            raise ValueError(f"{name} must be integer-valued slot numbers, got {arr!r}")
-    return arr.astype(np.int64)
-
-
-def _int_scalar(name: str, value: object, minimum: int | None = None) -> int:
-    """Integer-valued scalar as a Python int, optionally bounded below."""
-    if isinstance(value, bool | np.bool_):
-        raise ValueError(f"{name} must be an integer, got {value!r}")
-    if isinstance(value, numbers.Integral):
-        out = int(value)
-    elif isinstance(value, numbers.Real) and math.isfinite(value) and float(value).is_integer():
-        out = int(float(value))
-    else:
-        raise ValueError(f"{name} must be an integer, got {value!r}")
-    if minimum is not None and out < minimum:
-        raise ValueError(f"{name} must be >= {minimum}, got {out}")
-    return out
-
-
-def _real_scalar(name: str, value: object, minimum: float | None = None) -> float:
-    """Finite real scalar as a Python float, optionally bounded below."""
-    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
-        raise ValueError(f"{name} must be a real number, got {value!r}")
-    out = float(value)
-    if not math.isfinite(out):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    if minimum is not None and out < minimum:
-        raise ValueError(f"{name} must be >= {minimum}, got {value!r}")
-    return out
-
-
-def _probability_array(name: str, values: ArrayLike, ndim: int | None = 1) -> FloatArray:
-    arr = np.asarray(values)
-    if ndim is not None and arr.ndim != ndim:
-        raise ValueError(f"{name} must be a {ndim}-D array, got shape {arr.shape}")
-    if arr.size and arr.dtype.kind not in "biuf":
-        raise ValueError(f"{name} must hold probabilities, got dtype {arr.dtype}")
-    arr = arr.astype(np.float64)
-    if not np.all(np.isfinite(arr)) or np.any(arr < 0.0) or np.any(arr > 1.0):
-        raise ValueError(f"{name} must lie in [0, 1], got {arr!r}")
-    return arr
-
-
-def _success_array(name: str, values: ArrayLike, ndim: int) -> NDArray[np.bool_]:
-    arr = np.asarray(values)
-    if arr.ndim != ndim:
-        raise ValueError(f"{name} must be a {ndim}-D array, got shape {arr.shape}")
-    if arr.size == 0 or arr.dtype == bool:
-        return arr.astype(bool)
-    if arr.dtype.kind not in "iuf" or not np.all((arr == 0) | (arr == 1)):
-        raise ValueError(f"{name} must be boolean (or 0/1), got {arr!r}")
-    return arr.astype(bool)
-
-
-def _check_plan(generation: ArrayLike, delivery: ArrayLike) -> tuple[IntArray, IntArray]:
-    """Validate one task's updates; return (generation, delivery) as int64 arrays."""
-    g = _int_array("generation", generation)
-    d = _int_array("delivery", delivery)
-    if g.shape != d.shape:
-        raise ValueError(
-            f"generation and delivery must have the same length, got {g.size} and {d.size}"
-        )
-    if g.size == 0:
-        return g, d
-    # Slot 0 is the initial state A(0) = a0; a delivery there would contradict it.
-    if np.any(d < 1):
-        raise ValueError(f"delivery slots must be >= 1, got {d!r}")
-    if np.any(g > d):
-        i = int(np.argmax(g > d))
-        raise ValueError(
-            f"generation must be <= delivery; update {i} has generation {g[i]} > delivery {d[i]}"
-        )
-    if np.any(np.diff(d) < 0):
-        raise ValueError(f"updates must be given in delivery order (non-decreasing), got {d!r}")
-    # The paper's recursion replaces the age by t - g_i on success; this equals
-    # "age of the freshest update" only if later deliveries never carry older data.
-    if np.any(np.diff(g) < 0):
-        raise ValueError(f"generation slots must be non-decreasing in delivery order, got {g!r}")
-    return g, d
-
-
-def _check_lengths(name: str, values: np.ndarray, n: int) -> None:
-    if values.shape[-1] != n:
-        raise ValueError(f"{name} must have one entry per update ({n}), got {values.shape[-1]}")
 
 
 def _n_delivered(delivery: IntArray, horizon: int) -> int:
     """Number of leading updates delivered within the horizon (delivery sorted)."""
     return int(np.searchsorted(delivery, horizon, side="right"))
-
-
-def _baseline_total(horizon: int, initial_age: float) -> float:
-    """``sum_{t=1}^{T} (t + a0)``: the total AoI with no successful update [slots]."""
-    return horizon * (horizon + 1) / 2 + initial_age * horizon
 
 
 # --------------------------------------------------------------------------- #
@@ -242,11 +140,7 @@ def total_aoi_sample_path(
     ----------
     .. [1] Zhang et al., eq. (10) and the definition of ``A_n^T`` below it.
     """
-    g, d = _check_plan(generation, delivery)
-    s = _success_array("success", success, 1)
-    _check_lengths("success", s, g.size)
-    T = _int_scalar("horizon", horizon, minimum=0)
-    a0 = _int_scalar("initial_age", initial_age, minimum=0)
+    g, d, s, T, a0 = sample_args(generation, delivery, success, horizon, initial_age)
     G = -a0
     total = T * (T + 1) // 2 + a0 * T
     k = _n_delivered(d, T)
@@ -287,11 +181,8 @@ def total_aoi_sample_paths(
     ----------
     .. [1] Zhang et al., eq. (10).
     """
-    g, d = _check_plan(generation, delivery)
-    s = _success_array("success_matrix", success_matrix, 2)
-    _check_lengths("success_matrix", s, g.size)
-    T = _int_scalar("horizon", horizon, minimum=0)
-    a0 = _int_scalar("initial_age", initial_age, minimum=0)
+    g, d, s, T, a0 = sample_args(generation, delivery, success_matrix, horizon, initial_age,
+                                 success_name="success_matrix", success_ndim=2)
     n_rep = s.shape[0]
     G = np.full(n_rep, -a0, dtype=np.int64)
     total = np.full(n_rep, T * (T + 1) // 2 + a0 * T, dtype=np.int64)
@@ -335,11 +226,8 @@ def peak_aoi_sample_path(
     ----------
     .. [1] Zhang et al., eq. (10).
     """
-    g, d = _check_plan(generation, delivery)
-    s = _success_array("success", success, 1)
-    _check_lengths("success", s, g.size)
-    T = _int_scalar("horizon", horizon, minimum=1)
-    a0 = _int_scalar("initial_age", initial_age, minimum=0)
+    g, d, s, T, a0 = sample_args(generation, delivery, success, horizon, initial_age,
+                                 min_horizon=1)
     G = -a0
     peak: int | None = None
     k = _n_delivered(d, T)
@@ -370,7 +258,7 @@ def average_aoi(total: ArrayLike, horizon: int) -> float | FloatArray:
     float or ndarray
         Average age per slot [slots], same shape as ``total``.
     """
-    T = _int_scalar("horizon", horizon, minimum=1)
+    T = int_scalar("horizon", horizon, minimum=1)
     out = np.asarray(total, dtype=np.float64) / T
     return float(out) if out.ndim == 0 else out
 
@@ -402,11 +290,7 @@ def aoi_path_sample(
     ----------
     .. [1] Zhang et al., eq. (10).
     """
-    g, d = _check_plan(generation, delivery)
-    s = _success_array("success", success, 1)
-    _check_lengths("success", s, g.size)
-    T = _int_scalar("horizon", horizon, minimum=0)
-    a0 = _int_scalar("initial_age", initial_age, minimum=0)
+    g, d, s, T, a0 = sample_args(generation, delivery, success, horizon, initial_age)
     g_after = np.empty(g.size + 1, dtype=np.int64)
     g_after[0] = -a0
     for i in range(g.size):
@@ -446,11 +330,7 @@ def aoi_path_expected(
     ----------
     .. [1] Zhang et al., eq. (10).
     """
-    g, d = _check_plan(generation, delivery)
-    p = _probability_array("probability", probability)
-    _check_lengths("probability", p, g.size)
-    T = _int_scalar("horizon", horizon, minimum=0)
-    a0 = _real_scalar("initial_age", initial_age, minimum=0.0)
+    g, d, p, T, a0 = expectation_args(generation, delivery, probability, horizon, initial_age)
     eg = np.empty(g.size + 1)
     eg[0] = -a0
     for i in range(g.size):
@@ -503,13 +383,9 @@ def expected_total_aoi_exact(
     ----------
     .. [1] Zhang et al., eqs. (10) and (12).
     """
-    g, d = _check_plan(generation, delivery)
-    p = _probability_array("probability", probability)
-    _check_lengths("probability", p, g.size)
-    T = _int_scalar("horizon", horizon, minimum=0)
-    a0 = _real_scalar("initial_age", initial_age, minimum=0.0)
+    g, d, p, T, a0 = expectation_args(generation, delivery, probability, horizon, initial_age)
     eg = -a0
-    total = _baseline_total(T, a0)
+    total = baseline_total(T, a0)
     for i in range(_n_delivered(d, T)):
         total -= p[i] * (g[i] - eg) * (T - d[i] + 1)
         eg = p[i] * g[i] + (1.0 - p[i]) * eg
@@ -562,15 +438,11 @@ def expected_total_aoi_approx(
     ----------
     .. [1] Zhang et al., eq. (12), the AoI gain ``G_n^i(t)`` and eq. (13).
     """
-    g, d = _check_plan(generation, delivery)
-    p = _probability_array("probability", probability)
-    _check_lengths("probability", p, g.size)
-    T = _int_scalar("horizon", horizon, minimum=0)
-    a0 = _real_scalar("initial_age", initial_age, minimum=0.0)
+    g, d, p, T, a0 = expectation_args(generation, delivery, probability, horizon, initial_age)
     k = _n_delivered(d, T)
     g_prev = np.concatenate(([-a0], g[: max(k - 1, 0)].astype(np.float64)))[:k]
     gains = p[:k] * (g[:k] - g_prev) * (T - d[:k] + 1)
-    return float(_baseline_total(T, a0) - np.sum(gains))
+    return float(baseline_total(T, a0) - np.sum(gains))
 
 
 def aoi_gain(
@@ -611,10 +483,11 @@ def aoi_gain(
     ----------
     .. [1] Zhang et al., AoI gain ``G_n^i(t)`` (Section III) and eq. (13).
     """
-    g = _int_array("generation", generation, ndim=None)
-    g_prev = _int_array("previous_generation", previous_generation, ndim=None)
+    g = int_array("generation", generation, ndim=None)
+    g_prev = int_array("previous_generation", previous_generation, ndim=None)
     if np.any(g_prev > g):
-        raise ValueError(f"previous_generation must be <= generation, got {g_prev!r} > {g!r}")
+        raise ArgumentError("previous_generation", g_prev.tolist(),
+                            f"must be <= generation = {g.tolist()}")
     return _reduction(g, g_prev.astype(np.float64), probability, delivery, horizon)
 
 
@@ -655,32 +528,34 @@ def expected_aoi_reduction(
     ----------
     .. [1] Zhang et al., eqs. (10) and (12).
     """
-    g = _int_array("generation", generation, ndim=None)
+    g = int_array("generation", generation, ndim=None)
     eg = np.asarray(expected_previous_generation)
     if eg.size and eg.dtype.kind not in "iuf":
-        raise ValueError(f"expected_previous_generation must be real, got dtype {eg.dtype}")
+        raise ArgumentError("expected_previous_generation", str(eg.dtype), "must be real (dtype)")
     eg = eg.astype(np.float64)
     if not np.all(np.isfinite(eg)):
-        raise ValueError(f"expected_previous_generation must be finite, got {eg!r}")
+        raise ArgumentError("expected_previous_generation", eg.tolist(), "must be finite")
     # E[G] is a convex combination of earlier generation slots, so it cannot
     # exceed g_i; allow the rounding of that combination.
     if np.any(eg > g + 1e-9 * (1.0 + np.abs(g))):
-        raise ValueError(f"expected_previous_generation must be <= generation, got {eg!r} > {g!r}")
+        raise ArgumentError("expected_previous_generation", eg.tolist(),
+                            f"must be <= generation = {g.tolist()}")
     return _reduction(g, eg, probability, delivery, horizon)
 
 
 def _reduction(
     g: IntArray, g_prev: FloatArray, probability: ArrayLike, delivery: ArrayLike, horizon: int
 ) -> float | FloatArray:
-    p = _probability_array("probability", probability, ndim=None)
-    d = _int_array("delivery", delivery, ndim=None)
-    T = _int_scalar("horizon", horizon, minimum=0)
+    p = probability_array("probability", probability, ndim=None)
+    d = int_array("delivery", delivery, ndim=None)
+    T = int_scalar("horizon", horizon, minimum=0)
     try:
         g_b, gp_b, p_b, d_b = np.broadcast_arrays(g, g_prev, p, d)
     except ValueError as exc:
-        raise ValueError(f"arguments do not broadcast together: {exc}") from None
+        raise ArgumentError("generation", g.tolist(),
+                            f"does not broadcast with the other arguments: {exc}") from None
     if np.any(g_b > d_b):
-        raise ValueError(f"generation must be <= delivery, got {g!r} > {d!r}")
+        raise ArgumentError("generation", g.tolist(), f"must be <= delivery = {d.tolist()}")
     weight = np.maximum(T - d_b + 1, 0)
     out = p_b * (g_b - gp_b) * weight
     return float(out) if out.ndim == 0 else out
@@ -731,167 +606,28 @@ def per_task_expected_total_aoi(
     elif method == "approx":
         func = expected_total_aoi_approx
     else:
-        raise ValueError(f"method must be 'exact' or 'approx', got {method!r}")
-    N = _int_scalar("n_tasks", n_tasks, minimum=0)
-    T = _int_scalar("horizon", horizon, minimum=0)
-    k = _int_array("task", task)
-    g = _int_array("generation", generation)
-    d = _int_array("delivery", delivery)
-    p = _probability_array("probability", probability)
+        raise ArgumentError("method", method, "must be 'exact' or 'approx'")
+    N = int_scalar("n_tasks", n_tasks, minimum=0)
+    T = int_scalar("horizon", horizon, minimum=0)
+    k = int_array("task", task)
+    g = int_array("generation", generation)
+    d = int_array("delivery", delivery)
+    p = probability_array("probability", probability)
     if not (k.size == g.size == d.size == p.size):
-        raise ValueError(
-            "task, generation, delivery and probability must have the same length, got "
-            f"{k.size}, {g.size}, {d.size} and {p.size}"
-        )
+        raise ArgumentError("task", k.size, "task, generation, delivery and probability must "
+                            f"have the same length (got {k.size}, {g.size}, {d.size}, {p.size})")
     if np.any((k < 0) | (k >= N)):
-        raise ValueError(f"task indices must lie in [0, {N}), got {k!r}")
+        raise ArgumentError("task", k.tolist(), f"task indices must lie in [0, {N})")
     a0_arr = np.asarray(initial_age)
     if a0_arr.ndim == 0:
         a0_arr = np.full(N, a0_arr)
     elif a0_arr.shape != (N,):
-        raise ValueError(
-            f"initial_age must be a scalar or have shape ({N},), got shape {a0_arr.shape}"
-        )
+        raise ArgumentError("initial_age", a0_arr.shape, f"must be a scalar or have shape ({N},)")
     out = np.empty(N)
     for n in range(N):
         mask = k == n
         try:
             out[n] = func(g[mask], d[mask], p[mask], T, a0_arr[n].item())
-        except ValueError as exc:
-            raise ValueError(f"task {n}: {exc}") from None
+        except ArgumentError as exc:
+            raise ArgumentError(exc.field, exc.value, f"{exc.reason} (task {n})") from None
     return out
-
-
-# --------------------------------------------------------------------------- #
-# Closed-form theory: periodic updates
-# --------------------------------------------------------------------------- #
-def periodic_expected_total_aoi(
-    period: int,
-    delay: int,
-    probability: float,
-    n_updates: int,
-    horizon: int | None = None,
-    initial_age: float = 0,
-) -> float:
-    """Expected total AoI of periodic updates, in closed form.
-
-    Update ``k = 1, ..., K`` is generated at ``g_k = k D`` and delivered at
-    ``k D + d``; each succeeds independently with probability ``P``;
-    ``A(0) = a0``. The horizon defaults to ``T = K D + d`` (the last delivery).
-
-    Derivation. Let ``q = 1 - P`` and ``e_k = k D - E[G_k]`` the expected lag of
-    the BS's generation slot behind the newest one, ``e_0 = a0``. From
-    ``E[G_k] = P k D + q E[G_{k-1}]``: ``e_k = q (D + e_{k-1})``, whose fixed
-    point is ``e* = q D / P``, so ``e_k = e* + q^k (a0 - e*)``. The expected drop
-    of delivery ``k`` is ``P (g_k - E[G_{k-1}]) = P (D + e_{k-1})
-    = D + q^{k-1} (P a0 - q D)`` (using ``P (D + e*) = D``), in force during the
-    ``w_k = c - k D`` slots ``k D + d, ..., T`` with ``c = T - d + 1``. Only the
-    ``K' = min(K, floor((T - d) / D))`` deliveries with ``k D + d <= T`` count.
-    Summing the arithmetic and arithmetico-geometric series::
-
-        E[total] = T (T + 1) / 2 + a0 T - D W - (P a0 - q D) V
-        W  = sum_k w_k         = K' c - D K' (K' + 1) / 2
-        V  = sum_k q^{k-1} w_k = c S0 - D S1
-        S0 = sum_k q^{k-1}     = (1 - q^{K'}) / P
-        S1 = sum_k k q^{k-1}   = (S0 - K' q^{K'}) / P
-                               = (1 - (K'+1) q^{K'} + K' q^{K'+1}) / P^2
-
-    (all sums over ``k = 1..K'``). ``P = 0`` gives the baseline
-    ``T (T + 1) / 2 + a0 T`` (no drop). For ``0 < P < 1e-4`` the last two lines
-    lose precision to cancellation, so the same sum ``sum_k drop_k w_k`` is
-    evaluated term by term with ``drop_k = D (1 - q^k) + P a0 q^{k-1}`` and
-    ``1 - q^k = -expm1(k log1p(-P))``.
-
-    Parameters
-    ----------
-    period : int
-        ``D`` [slots], ``>= 1``.
-    delay : int
-        ``d`` [slots] between generation and delivery, ``>= 0``.
-    probability : float
-        ``P`` in [0, 1].
-    n_updates : int
-        ``K``, ``>= 0``.
-    horizon : int, optional
-        ``T`` [slots], ``>= 0``; default ``K D + d``.
-    initial_age : float, optional
-        ``a0`` [slots], ``>= 0``.
-
-    Returns
-    -------
-    float
-        Expected total AoI [slots]; equal to
-        :func:`expected_total_aoi_exact` of the same plan.
-
-    References
-    ----------
-    .. [1] Zhang et al., eq. (10).
-    """
-    D = _int_scalar("period", period, minimum=1)
-    dl = _int_scalar("delay", delay, minimum=0)
-    P = _real_scalar("probability", probability, minimum=0.0)
-    if P > 1.0:
-        raise ValueError(f"probability must lie in [0, 1], got {probability!r}")
-    K = _int_scalar("n_updates", n_updates, minimum=0)
-    T = K * D + dl if horizon is None else _int_scalar("horizon", horizon, minimum=0)
-    a0 = _real_scalar("initial_age", initial_age, minimum=0.0)
-    base = _baseline_total(T, a0)
-    Kp = min(K, max(0, (T - dl) // D))
-    if Kp == 0 or P == 0.0:
-        return float(base)
-    q = 1.0 - P
-    c = T - dl + 1
-    if P < _SMALL_PROBABILITY:
-        k = np.arange(1, Kp + 1, dtype=np.float64)
-        log_q = math.log1p(-P)
-        drop = D * -np.expm1(k * log_q) + P * a0 * np.exp((k - 1) * log_q)
-        return float(base - math.fsum(drop * (c - k * D)))
-    qK = q**Kp
-    S0 = (1.0 - qK) / P
-    S1 = (S0 - Kp * qK) / P
-    W = Kp * c - D * Kp * (Kp + 1) / 2
-    V = c * S0 - D * S1
-    return float(base - D * W - (P * a0 - q * D) * V)
-
-
-def periodic_long_run_average_aoi(period: int, delay: int, probability: float) -> float:
-    """Long-run average AoI of periodic updates, ``d + D / P - (D + 1) / 2`` [slots].
-
-    Justification (renewal argument). In steady state, take the slots
-    ``t = k D + d + s``, ``s = 0, ..., D - 1``, between delivery ``k`` and
-    delivery ``k + 1``. The BS holds update ``k - J`` where ``J`` is the number of
-    consecutive failures ending at ``k``, geometric with
-    ``Pr[J = j] = P q^j`` and ``E[J] = q / P``. So ``A(t) = d + s + J D`` and the
-    average over one period is ``d + (D - 1) / 2 + D q / P
-    = d + D / P - (D + 1) / 2``. The same limit follows from
-    :func:`periodic_expected_total_aoi` divided by ``T = K D + d`` as
-    ``K -> inf`` (the ``q^{K'}`` terms vanish and ``a0`` only adds O(1) to the
-    total). It differs from the continuous-time ``d + D / P - D / 2`` by the
-    half slot of the discrete sum. Infinite when ``P = 0``.
-
-    Parameters
-    ----------
-    period : int
-        ``D`` [slots], ``>= 1``.
-    delay : int
-        ``d`` [slots], ``>= 0``.
-    probability : float
-        ``P`` in [0, 1].
-
-    Returns
-    -------
-    float
-        Long-run average age [slots].
-
-    References
-    ----------
-    .. [1] Zhang et al., eq. (10).
-    """
-    D = _int_scalar("period", period, minimum=1)
-    dl = _int_scalar("delay", delay, minimum=0)
-    P = _real_scalar("probability", probability, minimum=0.0)
-    if P > 1.0:
-        raise ValueError(f"probability must lie in [0, 1], got {probability!r}")
-    if P == 0.0:
-        return math.inf
-    return dl + D / P - (D + 1) / 2

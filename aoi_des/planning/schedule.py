@@ -10,20 +10,28 @@ the bits of the rate at the UAV position at that instant when its SNR is at
 least ``gamma_th`` and nothing otherwise. The delivery instant ``d`` is the
 end of the slot in which the bits sent reach ``omega x data per attempt``
 (eq. (9)); a delivery at d counts in ``A_n(d)``. The next cycle starts at d.
+
+:func:`check_plan` checks that a plan (planned, or built by hand from
+:class:`Cycle` objects) respects these conventions, as the engines assume.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import pandas as pd
 from numpy.typing import NDArray
 
-if TYPE_CHECKING:
-    import pandas as pd
+from aoi_des.errors import SimulationError
 
+if TYPE_CHECKING:
     from aoi_des.config.scenario import Scenario
+
+#: Columns of :meth:`Plan.arrays` that hold floats (the others are slots, int64).
+_FLOAT_COLUMNS = ("success_probability", "attempt_probability", "sensing_distance_m",
+                  "bits_required", "bits_sent", "average_gain")
 
 
 @dataclass(frozen=True)
@@ -121,8 +129,6 @@ class Cycle:
 
     def shifted(self, offset: int) -> Cycle:
         """The same cycle moved by ``offset`` slots on the time axis."""
-        from dataclasses import replace
-
         return replace(
             self,
             start_slot=self.start_slot + offset,
@@ -203,11 +209,8 @@ class Plan:
         for k in keys:
             if k in ("positions_m", "tx_slots", "tx_snr_db", "tx_bits"):
                 continue
-            vals = [r[k] for r in recs]
-            dtype = float if k in ("success_probability", "attempt_probability",
-                                   "sensing_distance_m", "bits_required", "bits_sent",
-                                   "average_gain") else np.int64
-            out[k] = np.asarray(vals, dtype=dtype)
+            out[k] = np.asarray([r[k] for r in recs],
+                                dtype=float if k in _FLOAT_COLUMNS else np.int64)
         return out
 
     def to_frame(self) -> pd.DataFrame:
@@ -217,8 +220,6 @@ class Plan:
         Also ``assumed_delivery_slot`` (what the scheduler assumed) and
         ``task_name``.
         """
-        import pandas as pd
-
         df = pd.DataFrame([c.record() for c in self.cycles])
         if len(df):
             df.insert(1, "task_name", [self.scenario.task_names[c.task] for c in self.cycles])
@@ -247,3 +248,61 @@ class Plan:
             "idle_slots": int(self.scenario.horizon_slots
                               - sum(c.duration_slots for c in self.cycles)),
         }
+
+
+def check_plan(plan: Plan, need_positions: bool = False) -> None:
+    """Check that a plan can be executed as the engines assume.
+
+    Each cycle must satisfy ``0 <= F <= S <= g <= d``, ``d >= 1``, ``g - S = omega t0``,
+    ``omega >= 0``, ``0 <= p <= 1``, a task index in range, and start no
+    earlier than the previous cycle's delivery (one UAV). Synthetic plans
+    built from :class:`Cycle` objects are checked the same way
+    as planned ones.
+
+    Parameters
+    ----------
+    plan : Plan
+    need_positions : bool
+        Also require ``positions_m`` of shape ``(d - F + 1, 3)`` (the
+        stochastic links replay them).
+
+    Raises
+    ------
+    SimulationError
+        Naming the first offending cycle.
+    """
+    sc = plan.scenario
+    t0 = sc.sensing.attempt_slots
+    prev_d = None
+    for i, c in enumerate(plan.cycles):
+        arg = f"plan.cycles[{i}]"
+        if not 0 <= c.task < sc.n_tasks:
+            raise SimulationError(arg, c.task, f"task index out of range 0..{sc.n_tasks - 1}")
+        if not (0 <= c.start_slot <= c.sensing_start_slot <= c.generation_slot
+                <= c.delivery_slot):
+            raise SimulationError(
+                arg, (c.start_slot, c.sensing_start_slot, c.generation_slot, c.delivery_slot),
+                "needs 0 <= start <= sensing start <= generation <= delivery")
+        if c.delivery_slot < 1:
+            # Instant 0 holds the initial age A(0) = a0 (aoi_des.model.aoi's convention).
+            raise SimulationError(arg, c.delivery_slot, "delivery must be >= 1")
+        if c.attempts < 0 or c.generation_slot - c.sensing_start_slot != c.attempts * t0:
+            raise SimulationError(
+                arg, c.attempts,
+                f"generation - sensing start must equal attempts x t0 = attempts x {t0}")
+        if not 0.0 <= c.attempt_probability <= 1.0:
+            raise SimulationError(arg, c.attempt_probability,
+                                  "attempt_probability must lie in [0, 1]")
+        if prev_d is not None and c.start_slot < prev_d:
+            raise SimulationError(arg, c.start_slot,
+                                  f"starts before the previous cycle's delivery {prev_d}")
+        if need_positions:
+            shape = np.shape(c.positions_m)
+            if shape != (c.delivery_slot - c.start_slot + 1, 3):
+                raise SimulationError(
+                    arg, shape, "positions_m must have shape (delivery - start + 1, 3) for a "
+                    "stochastic link")
+        prev_d = c.delivery_slot
+
+
+__all__ = ["Cycle", "Plan", "check_plan"]

@@ -1,0 +1,375 @@
+"""Scenario sections: frozen, validated dataclasses, one per concern.
+
+:class:`Timing`, :class:`BaseStation`, :class:`Uav`, :class:`Sensing`,
+:class:`Radio`, :class:`Channel`, :class:`Task`, and the options of the
+planner (:class:`Planner`) and of the simulated link (:class:`Link`). A
+:class:`~aoi_des.config.scenario.Scenario` gathers one of each (and the task
+list); :data:`SECTIONS` maps the file's table names to the classes, so that
+the dotted names of the fields (``"sensing.p_th"``) are both the file format
+and the override keys.
+
+Every constructor validates its values and raises
+:class:`~aoi_des.errors.ScenarioError` naming the dotted field and the value.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from aoi_des.errors import ScenarioError
+from aoi_des.model.channel import ENVIRONMENT_NAMES, MODEL_NAMES
+
+CHANNEL_MODELS = MODEL_NAMES
+"""Values of ``channel.model`` (the names of :func:`aoi_des.model.channel.make_channel`)."""
+
+ENVIRONMENTS = ENVIRONMENT_NAMES
+"""Values of ``channel.environment``."""
+
+CYCLE_METHODS = ("paper", "threshold", "brute-force")
+"""Values of ``planner.cycle_method`` (the optimizers of :mod:`aoi_des.planning.cycle`)."""
+
+DP_REWARDS = ("exact", "approx")
+"""Values of ``planner.dp_reward``."""
+
+DP_MODELS = ("reference", "pairwise")
+"""Values of ``planner.dp_model`` (the cycle models of :mod:`aoi_des.planning.dp`)."""
+
+
+def _finite(fld: str, value: float) -> None:
+    if not math.isfinite(value):
+        raise ScenarioError(fld, value, "must be a finite number")
+
+
+def _positive(fld: str, value: float) -> None:
+    _finite(fld, value)
+    if value <= 0:
+        raise ScenarioError(fld, value, "must be > 0")
+
+
+def _non_negative(fld: str, value: float) -> None:
+    _finite(fld, value)
+    if value < 0:
+        raise ScenarioError(fld, value, "must be >= 0")
+
+
+def check_vector(fld: str, value: tuple[float, ...], n: int) -> None:
+    """Raise ScenarioError unless ``value`` has ``n`` finite components."""
+    if len(value) != n:
+        raise ScenarioError(fld, list(value), f"must have {n} components")
+    for v in value:
+        if not math.isfinite(v):
+            raise ScenarioError(fld, list(value), "components must be finite numbers")
+
+
+def _choice(fld: str, value: str, choices: tuple[str, ...]) -> None:
+    if value not in choices:
+        raise ScenarioError(fld, value, f"must be one of {', '.join(choices)}")
+
+
+@dataclass(frozen=True)
+class Timing:
+    """Slotted time (Section II-A; Table I).
+
+    Attributes
+    ----------
+    slot_s : float
+        Slot length [s] (Table I: 10 ms).
+    horizon_slots : int
+        Horizon ``T`` [slots]; the AoI is summed over t = 1..T.
+    initial_age_slots : int
+        ``A_n(0)`` [slots] (the paper: 0).
+    """
+
+    slot_s: float = 0.01
+    horizon_slots: int = 30_000
+    initial_age_slots: int = 0
+
+    def __post_init__(self) -> None:
+        _positive("timing.slot_s", self.slot_s)
+        if self.horizon_slots < 1:
+            raise ScenarioError("timing.horizon_slots", self.horizon_slots, "must be >= 1")
+        if self.initial_age_slots < 0:
+            raise ScenarioError("timing.initial_age_slots", self.initial_age_slots, "must be >= 0")
+
+
+@dataclass(frozen=True)
+class BaseStation:
+    """The BS antenna at ``(0, 0, H)`` (Section II-A).
+
+    Attributes
+    ----------
+    position_m : tuple of 3 floats
+        Antenna position [m].
+    min_separation_m : float
+        Smallest UAV-antenna distance the planner allows [m]. The paper's
+        ``H`` equals ``h_min``, so without it the UAV could reach the antenna,
+        where the pathloss diverges; not in the paper.
+    """
+
+    position_m: tuple[float, float, float] = (0.0, 0.0, 25.0)
+    min_separation_m: float = 10.0
+
+    def __post_init__(self) -> None:
+        check_vector("bs.position_m", self.position_m, 3)
+        if self.position_m[2] < 0:
+            raise ScenarioError("bs.position_m", list(self.position_m), "height must be >= 0")
+        _positive("bs.min_separation_m", self.min_separation_m)
+
+
+@dataclass(frozen=True)
+class Uav:
+    """UAV kinematics, eq. (1): ``||v|| <= v_max``, ``h_min <= z <= h_max``.
+
+    Attributes
+    ----------
+    max_speed_mps : float
+        ``v_max`` [m/s] (Table I: 20).
+    min_height_m, max_height_m : float
+        ``h_min``, ``h_max`` [m] (Table I: 25, 100).
+    start_m : tuple of 3 floats
+        Position at t = 0 [m].
+    """
+
+    max_speed_mps: float = 20.0
+    min_height_m: float = 25.0
+    max_height_m: float = 100.0
+    start_m: tuple[float, float, float] = (0.0, 0.0, 100.0)
+
+    def __post_init__(self) -> None:
+        _positive("uav.max_speed_mps", self.max_speed_mps)
+        _positive("uav.min_height_m", self.min_height_m)
+        _positive("uav.max_height_m", self.max_height_m)
+        if self.min_height_m > self.max_height_m:
+            raise ScenarioError(
+                "uav.min_height_m",
+                self.min_height_m,
+                f"must be <= uav.max_height_m = {self.max_height_m}",
+            )
+        check_vector("uav.start_m", self.start_m, 3)
+        z = self.start_m[2]
+        if not self.min_height_m <= z <= self.max_height_m:
+            raise ScenarioError(
+                "uav.start_m",
+                list(self.start_m),
+                f"height must be in [uav.min_height_m, uav.max_height_m] = "
+                f"[{self.min_height_m}, {self.max_height_m}]",
+            )
+
+
+@dataclass(frozen=True)
+class Sensing:
+    """Probabilistic sensing, eqs. (2)-(4).
+
+    Attributes
+    ----------
+    xi_per_m : float
+        ``xi`` [1/m] in ``p = exp(-xi d)`` (Table I: 0.01).
+    attempt_slots : int
+        ``t0`` [slots] per attempt (Table I: 2).
+    data_per_attempt_bits : float
+        Data produced by one attempt, ``R_s t0`` [bit] (Table I: 20 Mb).
+    p_th : float
+        Threshold on the update success probability, in (0, 1).
+    """
+
+    xi_per_m: float = 0.01
+    attempt_slots: int = 2
+    data_per_attempt_bits: float = 20e6
+    p_th: float = 0.99
+
+    def __post_init__(self) -> None:
+        _non_negative("sensing.xi_per_m", self.xi_per_m)
+        if self.attempt_slots < 1:
+            raise ScenarioError("sensing.attempt_slots", self.attempt_slots, "must be >= 1")
+        _positive("sensing.data_per_attempt_bits", self.data_per_attempt_bits)
+        _finite("sensing.p_th", self.p_th)
+        if not 0.0 < self.p_th < 1.0:
+            raise ScenarioError("sensing.p_th", self.p_th, "must be in (0, 1)")
+
+
+@dataclass(frozen=True)
+class Radio:
+    """Uplink radio (Section II-C, eqs. (6)-(8)).
+
+    Attributes
+    ----------
+    carrier_hz : float
+        Carrier frequency ``f`` [Hz].
+    bandwidth_hz : float
+        Subchannel bandwidth ``W_B`` [Hz] (Table I: 1 MHz).
+    tx_power_dbm : float
+        UAV transmit power ``P_T`` [dBm].
+    noise_dbm : float
+        Noise power ``sigma^2`` over the subchannel [dBm].
+    snr_threshold_db : float
+        ``gamma_th`` [dB]; a slot carries data only when ``SNR >= gamma_th`` (eq. (8)).
+    """
+
+    carrier_hz: float = 1e9
+    bandwidth_hz: float = 1e6
+    tx_power_dbm: float = 23.0
+    noise_dbm: float = -96.0
+    snr_threshold_db: float = 10.0
+
+    def __post_init__(self) -> None:
+        _positive("radio.carrier_hz", self.carrier_hz)
+        _positive("radio.bandwidth_hz", self.bandwidth_hz)
+        _finite("radio.tx_power_dbm", self.tx_power_dbm)
+        _finite("radio.noise_dbm", self.noise_dbm)
+        _finite("radio.snr_threshold_db", self.snr_threshold_db)
+
+
+@dataclass(frozen=True)
+class Channel:
+    """Air-to-ground channel model selection.
+
+    Attributes
+    ----------
+    model : str
+        ``"al-hourani"`` (the paper, Al-Hourani et al. 2014) or one of the
+        3GPP TR 36.777 aerial-UE models ``"3gpp-uma-av"``, ``"3gpp-umi-av"``,
+        ``"3gpp-rma-av"``.
+    environment : str
+        For ``al-hourani``: ``"custom"`` (use ``a``, ``b``, ``eta_*``) or a
+        preset (``suburban``, ``urban``, ``dense-urban``, ``highrise``) whose
+        values replace them.
+    a, b : float
+        Environment parameters of the LoS probability (elevation in degrees).
+    eta_los_db, eta_nlos_db : float
+        Excess pathloss of LoS and NLoS links [dB].
+    """
+
+    model: str = "al-hourani"
+    environment: str = "custom"
+    a: float = 12.0
+    b: float = 0.135
+    eta_los_db: float = 1.0
+    eta_nlos_db: float = 20.0
+
+    def __post_init__(self) -> None:
+        _choice("channel.model", self.model, CHANNEL_MODELS)
+        _choice("channel.environment", self.environment, ENVIRONMENTS)
+        _positive("channel.a", self.a)
+        _positive("channel.b", self.b)
+        _finite("channel.eta_los_db", self.eta_los_db)
+        _finite("channel.eta_nlos_db", self.eta_nlos_db)
+
+
+@dataclass(frozen=True)
+class Task:
+    """A sensing task: one ground target at ``(x_n, y_n, 0)``.
+
+    Attributes
+    ----------
+    position_m : tuple of 2 floats
+        Target position on the ground [m].
+    name : str
+        Label used in tables and plots (default ``"task<i>"``).
+    """
+
+    position_m: tuple[float, float]
+    name: str = ""
+
+
+@dataclass(frozen=True)
+class Planner:
+    """Options of the optimizer (Sections IV and V); not in the paper's Table I.
+
+    Attributes
+    ----------
+    cycle_method : str
+        ``"paper"``: the paper's iteration (transcendental equation for the
+        flight time, enumeration of ``T_s``, transmission recomputed, repeat);
+        ``"threshold"``: aoi-des's fast search that flies only as far as
+        each number of attempts needs (near the brute-force optimum, see
+        analysis/cycle_methods.py); ``"brute-force"``: exhaustive search of
+        (flight slots, attempts).
+    dp_reward : str
+        Reward of a cycle in the DP: ``"exact"`` (the exact reduction of the
+        expected total AoI, ``P (g - E[G]) (T - d + 1)``) or ``"approx"`` (the
+        paper's AoI gain ``P (g - g_prev) (T - d + 1)``).
+    dp_model : str
+        The DP's cycle-duration model: ``"reference"`` (the paper's
+        independence assumption: every cycle from one reference position,
+        O(N T)) or ``"pairwise"`` (a cycle's duration depends on the previous
+        task, whose transmission end is where it starts; O(N^2 T)).
+    tolerance : float
+        Stop the paper's iteration when ``G_avg`` changes by less than this
+        (relative) [-].
+    max_iterations : int
+        Cap on the paper's iterations.
+    """
+
+    cycle_method: str = "paper"
+    dp_reward: str = "exact"
+    dp_model: str = "pairwise"
+    tolerance: float = 1e-9
+    max_iterations: int = 50
+
+    def __post_init__(self) -> None:
+        _choice("planner.cycle_method", self.cycle_method, CYCLE_METHODS)
+        _choice("planner.dp_reward", self.dp_reward, DP_REWARDS)
+        _choice("planner.dp_model", self.dp_model, DP_MODELS)
+        _positive("planner.tolerance", self.tolerance)
+        if self.max_iterations < 1:
+            raise ScenarioError("planner.max_iterations", self.max_iterations, "must be >= 1")
+
+
+@dataclass(frozen=True)
+class Link:
+    """Parameters of the stochastic link models of the simulator (not in the paper).
+
+    Attributes
+    ----------
+    block_slots : int
+        Length of a fading block [slots] over which the LoS/NLoS state (and
+        the shadowing) stays constant.
+    shadowing_los_db, shadowing_nlos_db : float
+        Standard deviation of the log-normal shadowing [dB] of each state for
+        the ``los-nlos-shadowing`` link. Defaults from 3GPP TR 36.777 Table
+        B-2 (UMa-AV): LoS ``4.64 exp(-0.0066 h_UT)`` dB, about 4 dB at
+        25-50 m, NLoS 6 dB.
+    """
+
+    block_slots: int = 10
+    shadowing_los_db: float = 4.0
+    shadowing_nlos_db: float = 6.0
+
+    def __post_init__(self) -> None:
+        if self.block_slots < 1:
+            raise ScenarioError("link.block_slots", self.block_slots, "must be >= 1")
+        _non_negative("link.shadowing_los_db", self.shadowing_los_db)
+        _non_negative("link.shadowing_nlos_db", self.shadowing_nlos_db)
+
+
+SECTIONS: dict[str, type] = {
+    "timing": Timing,
+    "bs": BaseStation,
+    "uav": Uav,
+    "sensing": Sensing,
+    "radio": Radio,
+    "channel": Channel,
+    "planner": Planner,
+    "link": Link,
+}
+
+
+__all__ = [
+    "CHANNEL_MODELS",
+    "CYCLE_METHODS",
+    "DP_MODELS",
+    "DP_REWARDS",
+    "ENVIRONMENTS",
+    "SECTIONS",
+    "BaseStation",
+    "Channel",
+    "Link",
+    "Planner",
+    "Radio",
+    "Sensing",
+    "Task",
+    "Timing",
+    "Uav",
+    "check_vector",
+]

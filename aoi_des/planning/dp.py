@@ -1,0 +1,437 @@
+"""The dynamic program of Section V: the order of the update cycles.
+
+The paper converts the scheduling of the update cycles (Subproblem 2, eq.
+(14)) into a knapsack-like problem over start slots and solves it with the
+recursion (18) over the preamble set ``P_i(t)`` and the contradictory
+actions ``C_i(t)`` (Definition 1). Its model keeps the paper's independence
+assumption: every cycle of task n lasts ``tau_n`` slots, computed once from
+a reference start position.
+
+aoi-des's DP has cells (instant ``t = 0..T``, class ``m``): the UAV is free
+at ``t`` and its last cycle left it in class ``m``. Cell ``(t, m)`` holds the
+best total reward of a schedule whose last cycle ends at ``t``, reached either
+by leaving the UAV idle one slot (the recursion's first branch) or by a
+cycle of some task n started at ``t - tau[m', n]`` (second branch: the
+contradictory actions are exactly those overlapping that cycle).
+
+* ``kind="reference"`` (the paper's model): one class; every cycle starts
+  from one reference position, except the first cycle, computed from the
+  UAV's real start. O(N T).
+* ``kind="pairwise"``: class m is "the previous cycle was of task m" and a
+  cycle starts where a cycle of m ends. O(N^2 T).
+
+*Interpretation.* A cycle's reward depends on the task's previous update,
+hence on earlier choices, which a DP over start slots does not see. aoi-des
+carries along each cell's best path the per-task state (the expected
+generation instant ``E[G_n]``, or the last generation instant for the
+paper's reward) and evaluates the reward with the state of the predecessor
+cell -- the usual "best path state" approximation; the DP is then exact for
+its model only when the rewards do not depend on the state. The reward is
+``P (g - E[G_n]) (T - d + 1)`` [slots^2] (the exact reduction of the
+expected total AoI) or, with ``reward="approx"``, the paper's AoI gain
+``P (g - g_prev) (T - d + 1)`` (Section III).
+
+References
+----------
+.. [1] S. Zhang, H. Zhang, L. Song, Z. Han and H. V. Poor, "Sensing and
+   Communication Tradeoff Design for AoI Minimization in a Cellular Internet
+   of UAVs", Section V: eq. (18), Definition 1, Proposition 3.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from aoi_des.config.link import best_snr_in_envelope
+from aoi_des.config.scenario import Scenario
+from aoi_des.config.sections import DP_MODELS
+from aoi_des.errors import ArgumentError, choice_error
+from aoi_des.planning.cycle import optimize_cycle
+from aoi_des.planning.transmission import TransmissionCache
+
+
+@dataclass(frozen=True)
+class DpModel:
+    """The DP's cycle model (the paper's independence assumption, Section V).
+
+    Cycles of task n started from class m last ``duration[m, n]`` slots,
+    generate their update ``generation_offset[m, n]`` slots after their
+    start and succeed with ``probability[m, n]``. With the paper's model
+    (``kind="reference"``) there is one class: every cycle starts from the
+    same reference position. With ``kind="pairwise"`` class m is "the
+    previous cycle was of task m" and the cycle starts where a cycle of m
+    ends.
+
+    Attributes
+    ----------
+    kind : str
+        ``"reference"`` or ``"pairwise"``.
+    duration, generation_offset : ndarray, shape (M, N)
+        ``tau`` and ``T_s`` [slots]; ``inf`` where the cycle cannot deliver.
+    probability : ndarray, shape (M, N)
+        ``P`` [-].
+    first_duration, first_generation_offset, first_probability : ndarray, shape (N,)
+        The same for the first cycle, from the UAV's start.
+    reference_m : ndarray, shape (3,)
+        The reference start position [m].
+    """
+
+    kind: str
+    duration: np.ndarray
+    generation_offset: np.ndarray
+    probability: np.ndarray
+    first_duration: np.ndarray
+    first_generation_offset: np.ndarray
+    first_probability: np.ndarray
+    reference_m: np.ndarray
+
+
+def _cycle_figures(scenario: Scenario, n: int, pos: np.ndarray, cycle_method: str | None,
+                   cache: TransmissionCache) -> tuple[float, float, float, np.ndarray | None]:
+    """(duration, sensing slots, P, end position) of a cycle of task n from ``pos`` at t = 0."""
+    g0 = -float(scenario.timing.initial_age_slots)
+    c = optimize_cycle(scenario, n, pos, 0, g0, method=cycle_method, cache=cache)
+    if c is None:
+        return np.inf, np.inf, 0.0, None
+    return float(c.duration_slots), float(c.sensing_slots), c.success_probability, c.end_position_m
+
+
+def check_dp_model(kind: str, field: str = "kind") -> None:
+    """Raise :class:`~aoi_des.errors.ArgumentError` (``field``) for an unknown DP model."""
+    if kind not in DP_MODELS:
+        raise choice_error(ArgumentError, field, kind, DP_MODELS, "DP model")
+
+
+def dp_model(scenario: Scenario, cycle_method: str | None = None, kind: str = "reference", *,
+             cache: TransmissionCache | None = None) -> DpModel:
+    """Build the DP's cycle model.
+
+    The reference position of the paper's model is where transmissions end:
+    the centroid of the end points of one cycle of each task started at the
+    point of best SNR (the paper argues these end points are similar, which
+    is what justifies the independence assumption).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    cycle_method : str, optional
+        One-cycle optimizer (default ``scenario.planner.cycle_method``).
+    kind : {"reference", "pairwise"}
+        The cycle model (see the module docstring).
+    cache : TransmissionCache, optional
+        Transmission flights shared by the model's cycles.
+
+    Returns
+    -------
+    DpModel
+
+    Raises
+    ------
+    ArgumentError
+        Field ``kind`` for an unknown model.
+    """
+    check_dp_model(kind)
+    cache = cache if cache is not None else TransmissionCache()
+    N = scenario.n_tasks
+    _, best = best_snr_in_envelope(scenario)
+
+    def figures(start: np.ndarray) -> list[tuple[float, float, float, Any]]:
+        return [_cycle_figures(scenario, n, start, cycle_method, cache) for n in range(N)]
+
+    ends = [f[3] for f in figures(best)]
+    ends_ok = [e for e in ends if e is not None]
+    ref = np.mean(ends_ok, axis=0) if ends_ok else np.asarray(best)
+    first = figures(np.asarray(scenario.uav.start_m, dtype=float))
+    starts = [ref] if kind == "reference" else [e if e is not None else ref for e in ends]
+    figs = [figures(st) for st in starts]
+
+    def arr(rows: list[list[tuple[float, float, float, Any]]], i: int) -> np.ndarray:
+        return np.array([[r[i] for r in row] for row in rows], dtype=float)
+
+    return DpModel(kind, arr(figs, 0), arr(figs, 1), arr(figs, 2),
+                   arr([first], 0)[0], arr([first], 1)[0], arr([first], 2)[0], np.asarray(ref))
+
+
+@dataclass
+class _Tables:
+    """The DP's arrays: the model in slots, and the cells being filled.
+
+    ``V[t, m]`` best total reward [slots^2]; ``state[t, m, n]`` the task
+    states along the best path (``E[G_n]`` or the last ``g_n``) [slot];
+    ``back_task`` the task of the cycle ending at the cell (-1 idle, -2
+    unreachable), ``back_t``, ``back_c`` the predecessor cell.
+    """
+
+    T: int
+    N: int
+    M: int
+    pairwise: bool
+    exact: bool
+    g0: float
+    ok: np.ndarray
+    tau: np.ndarray
+    Ts: np.ndarray
+    P: np.ndarray
+    ftau: np.ndarray
+    fTs: np.ndarray
+    fP: np.ndarray
+    V: np.ndarray
+    state: np.ndarray
+    back_task: np.ndarray
+    back_t: np.ndarray
+    back_c: np.ndarray
+
+    @classmethod
+    def of(cls, scenario: Scenario, model: DpModel, reward: str) -> _Tables:
+        T, N = scenario.horizon_slots, scenario.n_tasks
+        M = model.duration.shape[0]
+        g0 = -float(scenario.timing.initial_age_slots)
+        ok = np.isfinite(model.duration)
+        f_ok = np.isfinite(model.first_duration)
+        return cls(
+            T=T, N=N, M=M, pairwise=model.kind == "pairwise", exact=reward == "exact", g0=g0,
+            ok=ok,
+            tau=np.where(ok, model.duration, T + 1).astype(np.int64),
+            Ts=np.where(ok, model.generation_offset, 0.0),
+            P=model.probability,
+            ftau=np.where(f_ok, model.first_duration, -1).astype(np.int64),
+            fTs=np.where(f_ok, model.first_generation_offset, 0.0),
+            fP=model.first_probability,
+            V=np.full((T + 1, M), -np.inf),
+            state=np.full((T + 1, M, N), g0),
+            back_task=np.full((T + 1, M), -2, dtype=np.int64),
+            back_t=np.zeros((T + 1, M), dtype=np.int64),
+            back_c=np.zeros((T + 1, M), dtype=np.int64),
+        )
+
+    def updated_state(self, g_prev: np.ndarray, p: np.ndarray, g: np.ndarray) -> np.ndarray:
+        """A task's state after its update of probability ``p`` generated at ``g``."""
+        return p * g + (1 - p) * g_prev if self.exact else g
+
+
+def _fill_slotwise(d: _Tables) -> None:
+    """The DP recursion one instant at a time (reference for :func:`_fill_blocked`).
+
+    The body follows the recursion's branches in order (cycle candidates,
+    the first cycle, the idle branch, the new cells' states) and is kept in
+    one piece so that it reads as the recursion; it exists to check the
+    blocked fill.
+    """
+    T, N, M = d.T, d.N, d.M
+    mm, nn = np.meshgrid(np.arange(M), np.arange(N), indexing="ij")
+    classes = np.arange(M)
+    started = False
+    for t in range(1, T + 1):
+        first = d.ftau == t
+        if not (started or first.any()):
+            continue
+        started = True
+        # Candidates (m, n): a cycle of n started at u = t - tau[m, n] in class m.
+        u = t - d.tau
+        valid = d.ok & (u >= 1)
+        uu = np.where(valid, u, 0)
+        prev = d.state[uu, mm, nn]
+        cand = np.where(valid, d.V[uu, mm] + d.P * (uu + d.Ts - prev) * (T - t + 1), -np.inf)
+        if d.pairwise:
+            # A cycle of task n always lands in class n: reduce over the origin m.
+            from_c = np.argmax(cand, axis=0)  # (N,)
+            val, task = cand[from_c, np.arange(N)], np.arange(N)
+        else:
+            # One class: reduce over every (m = 0, n).
+            n_best = int(np.argmax(cand[0]))
+            val, from_c, task = np.array([cand[0, n_best]]), np.array([0]), np.array([n_best])
+        from_t = uu[from_c, task]
+        # The first cycle, from the UAV's start (instant 0).
+        fval = np.where(first, d.fP * (d.fTs - d.g0) * (T - t + 1), -np.inf)
+        if d.pairwise:
+            fv, ftask = fval, np.arange(N)
+        else:
+            k = int(np.argmax(fval))
+            fv, ftask = fval[[k]], np.array([k])
+        use_first = fv > val
+        val = np.where(use_first, fv, val)
+        task = np.where(use_first, ftask, task)
+        from_t = np.where(use_first, 0, from_t)
+        from_c = np.where(use_first, -1, from_c)
+        # The idle branch: wait one slot in the same class.
+        idle = (d.V[t - 1] > val) if t >= 2 else np.zeros(M, dtype=bool)
+        val = np.where(idle, d.V[t - 1], val)
+        task = np.where(idle, -1, task)
+        from_t = np.where(idle, t - 1, from_t)
+        from_c = np.where(idle, classes, from_c)
+        reach = np.isfinite(val)
+        if not reach.any():
+            continue
+        d.V[t] = val
+        d.back_task[t] = np.where(reach, task, -2)
+        d.back_t[t] = from_t
+        d.back_c[t] = from_c
+        src = np.maximum(from_c, 0)
+        d.state[t] = np.where((from_c >= 0)[:, None], d.state[from_t, src], d.g0)
+        moved = reach & (task >= 0)
+        if moved.any():
+            c_idx = np.flatnonzero(moved)
+            n_idx = task[c_idx]
+            fc = from_c[c_idx]
+            is_first = fc < 0
+            fc0 = np.maximum(fc, 0)
+            p_n = np.where(is_first, d.fP[n_idx], d.P[fc0, n_idx])
+            g = np.where(is_first, d.fTs[n_idx], from_t[c_idx] + d.Ts[fc0, n_idx])
+            e = np.where(is_first, d.g0, d.state[from_t[c_idx], fc0, n_idx])
+            d.state[t, c_idx, n_idx] = d.updated_state(e, p_n, g)
+
+
+def _block_candidates(d: _Tables, anchor: np.ndarray, t: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Best cycle ending at each instant of the block ``t``, per class.
+
+    Returns ``(best, task, from_c, from_t)`` of shape (L, M): the reward of
+    the best cycle (or first cycle) ending at ``t`` in each class, its task,
+    its origin class (-1: the first cycle) and its start instant.
+    """
+    T, N = d.T, d.N
+    L = len(t)
+    mm, nn = np.meshgrid(np.arange(d.M), np.arange(N), indexing="ij")
+    u = t[:, None, None] - d.tau[None]                      # (L, M, N)
+    valid = d.ok[None] & (u >= 1)
+    uu = np.where(valid, u, 0)
+    prev = d.state[anchor[uu, mm[None]], mm[None], nn[None]]  # the origin's stored state
+    w = (T - t + 1)[:, None, None]
+    cand = np.where(valid, d.V[uu, mm[None]] + d.P[None] * (uu + d.Ts[None] - prev) * w, -np.inf)
+    fval = np.where(d.ftau[None, :] == t[:, None], d.fP[None] * (d.fTs[None] - d.g0)
+                    * (T - t + 1)[:, None], -np.inf)        # (L, N)
+    if d.pairwise:
+        from_c = np.argmax(cand, axis=1)                    # (L, N)
+        best = np.take_along_axis(cand, from_c[:, None, :], axis=1)[:, 0, :]
+        task = np.broadcast_to(np.arange(N), (L, N)).copy()
+        from_t = np.take_along_axis(uu, from_c[:, None, :], axis=1)[:, 0, :]
+        use_first = fval > best
+        best = np.where(use_first, fval, best)
+    else:
+        flat = cand[:, 0, :]
+        n_best = np.argmax(flat, axis=1)
+        best = flat[np.arange(L), n_best][:, None]
+        task = n_best[:, None].copy()
+        from_c = np.zeros((L, 1), dtype=np.int64)
+        from_t = uu[np.arange(L), 0, n_best][:, None]
+        k = np.argmax(fval, axis=1)
+        fv = fval[np.arange(L), k][:, None]
+        use_first = fv > best
+        best = np.where(use_first, fv, best)
+        task = np.where(use_first, k[:, None], task)
+    return (best, task, np.where(use_first, -1, from_c), np.where(use_first, 0, from_t))
+
+
+def _fill_blocked(d: _Tables) -> np.ndarray:
+    """The DP recursion over blocks of instants shorter than the shortest cycle.
+
+    A cycle lasts at least ``tau_min`` slots, so every cycle ending in the
+    block ``[b0, b0 + tau_min)`` starts before ``b0``: the candidates of the
+    whole block are computed at once from final cells
+    (:func:`_block_candidates`); the idle branch is then a running maximum
+    within the block. States are stored at the cells where a cycle ends; an
+    idle cell points (``anchor``, returned) to the last of them in its
+    class. Same cells, values and choices as :func:`_fill_slotwise` (ties
+    go to the cycle over the idle branch in both).
+    """
+    T, M = d.T, d.M
+    anchor = np.zeros((T + 1, M), dtype=np.int64)
+    tau_min = int(min(d.tau[d.ok].min() if d.ok.any() else T + 1,
+                      d.ftau[d.ftau > 0].min() if (d.ftau > 0).any() else T + 1))
+    tau_min = max(tau_min, 1)
+    b0 = 1
+    while b0 <= T:
+        b1 = min(b0 + tau_min, T + 1)
+        t = np.arange(b0, b1)
+        L = len(t)
+        best, task, from_c, from_t = _block_candidates(d, anchor, t)
+        # Idle branch: V[t] = max(V[t-1], best[t]); the cycle wins ties.
+        prev_v = d.V[b0 - 1] if b0 >= 2 else np.full(M, -np.inf)
+        run = np.maximum.accumulate(np.vstack([prev_v[None], best]), axis=0)
+        is_new = np.isfinite(best) & (best >= run[:-1])
+        if b0 == 1:
+            is_new[0] = np.isfinite(best[0])
+        d.V[b0:b1] = run[1:]
+        reach = np.isfinite(run[1:])
+        d.back_task[b0:b1] = np.where(is_new, task, np.where(reach, -1, -2))
+        d.back_t[b0:b1] = np.where(is_new, from_t, t[:, None] - 1)
+        d.back_c[b0:b1] = np.where(is_new, from_c, np.arange(M)[None])
+        last = np.maximum.accumulate(np.where(is_new, np.arange(L)[:, None], -1), axis=0)
+        anchor[b0:b1] = np.where(last >= 0, b0 + last, anchor[b0 - 1][None])
+        _store_block_states(d, anchor, b0, is_new, task, from_c, from_t)
+        b0 = b1
+    return anchor
+
+
+def _store_block_states(d: _Tables, anchor: np.ndarray, b0: int, is_new: np.ndarray,
+                        task: np.ndarray, from_c: np.ndarray, from_t: np.ndarray) -> None:
+    """States of the block's new cells: the origin's state with the task updated."""
+    li, ci = np.nonzero(is_new)
+    if not len(li):
+        return
+    ft, fc, n = from_t[li, ci], from_c[li, ci], task[li, ci]
+    first = fc < 0
+    fc0 = np.maximum(fc, 0)
+    src = np.where(first[:, None], d.g0, d.state[anchor[ft, fc0], fc0])
+    p_n = np.where(first, d.fP[n], d.P[fc0, n])
+    g = np.where(first, d.fTs[n], ft + d.Ts[fc0, n])
+    rows = np.arange(len(li))
+    src[rows, n] = d.updated_state(src[rows, n], p_n, g)
+    d.state[b0 + li, ci] = src
+
+
+def dp_schedule(scenario: Scenario, model: DpModel, reward: str = "exact",
+                slotwise: bool = False) -> tuple[list[int], list[int], float]:
+    """Solve the DP of Section V on the model's cycle durations.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    model : DpModel
+        Cycle durations, generation offsets and probabilities (:func:`dp_model`).
+    reward : {"exact", "approx"}
+        ``P (g - E[G_n]) (T - d + 1)`` or the paper's AoI gain
+        ``P (g - g_prev) (T - d + 1)``.
+    slotwise : bool
+        Fill one instant at a time (the reference implementation) instead of
+        in blocks; same result, ~40x slower.
+
+    Returns
+    -------
+    sequence : list of int
+        Task order of the best schedule.
+    deliveries : list of int
+        The instants at which the DP assumes each cycle is delivered [slot].
+    value : float
+        The DP's total reward [slots^2].
+
+    References
+    ----------
+    Recursion (18) and Proposition 3 of [1].
+    """
+    d = _Tables.of(scenario, model, reward)
+    if slotwise:
+        _fill_slotwise(d)
+    else:
+        _fill_blocked(d)
+    if not np.isfinite(d.V).any():
+        return [], [], 0.0
+    t_end, c_end = np.unravel_index(int(np.argmax(d.V)), d.V.shape)
+    seq: list[int] = []
+    deliveries: list[int] = []
+    t, c = int(t_end), int(c_end)
+    while t > 0:
+        bt = int(d.back_task[t, c])
+        if bt >= 0:
+            seq.append(bt)
+            deliveries.append(t)
+        t, c = int(d.back_t[t, c]), int(d.back_c[t, c])
+        if c < 0:
+            break
+    return seq[::-1], deliveries[::-1], float(d.V[t_end, c_end])
+
+
+__all__ = ["DP_MODELS", "DpModel", "check_dp_model", "dp_model", "dp_schedule"]

@@ -1,0 +1,457 @@
+"""The transmission phase of an update cycle: the rate-gradient flight (Section IV-B).
+
+After its sensing attempts the UAV uploads the data: it flies at ``v_max``
+along the gradient of the uplink rate, inside the height envelope and never
+closer to the antenna than the minimum separation, and each slot whose mean
+SNR reaches ``gamma_th`` carries ``R t_0`` bits (eqs. (7)-(9)), until the
+sensed data are sent. The paper states the rule ("the UAV moves towards the
+direction with the fastest uplink rate increment ... with the maximum speed",
+Section IV-B, the transmission subproblem (16)); this module computes it.
+
+The mean SNR depends on the UAV position only through its horizontal
+distance to the antenna and its height, so the gradient lies in the vertical
+plane through the antenna and the start point: the flight is computed on
+that plane (:func:`aoi_des.config.link.plane_snr_db`), with a signed radial
+coordinate ``s`` (it may pass over the antenna) and the height ``z``.
+
+Two twins compute the same flight:
+
+* :func:`transmission_profile`, vectorised over K start points (the brute
+  force evaluates hundreds of sensing positions at once);
+* :func:`transmission_profile_scalar`, one start point on Python floats
+  (the paper's iteration, the threshold search and every materialized cycle
+  ask for one flight at a time, where numpy's per-call overhead would
+  dominate; a slot costs a few microseconds).
+
+A :class:`TransmissionCache` answers repeated requests for the flight from
+the same start point (cycles of a task usually end their sensing above the
+target).
+
+References
+----------
+.. [1] S. Zhang, H. Zhang, L. Song, Z. Han and H. V. Poor, "Sensing and
+   Communication Tradeoff Design for AoI Minimization in a Cellular Internet
+   of UAVs", Section IV-B (transmission optimization) and eqs. (7)-(9).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from aoi_des.config.link import (
+    plane_bits_per_slot,
+    plane_bits_per_slot_scalar,
+    plane_snr_db,
+    plane_snr_db_scalar,
+    slot_bits,
+    slot_bits_scalar,
+)
+from aoi_des.errors import ArgumentError
+
+if TYPE_CHECKING:
+    from aoi_des.config.scenario import Scenario
+
+GRADIENT_STEP_M = 1e-3
+"""Step [m] of the central differences used for the rate gradient."""
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass
+class TransmissionProfile:
+    """Transmission flights from K start points, sampled at the slot boundaries.
+
+    Attributes
+    ----------
+    origin : ndarray, shape (3,)
+        Antenna position [m]; the planes pass through it.
+    direction : ndarray, shape (K, 2)
+        Unit horizontal direction of each plane (antenna -> start point).
+    s, z : ndarray, shape (L + 1, K)
+        Radial coordinate and height [m] at instants 0..L of the phase.
+    bits : ndarray, shape (L, K)
+        Bits carried by slot j (0 where SNR < gamma_th) [bit].
+    snr_db : ndarray, shape (L, K)
+        Mean SNR at the start of slot j [dB].
+    cum_bits : ndarray, shape (L + 1, K)
+        Bits carried by slots 0..j-1 [bit].
+    converged : ndarray of bool, shape (K,)
+        The flight reached a point where no step improves the rate; the UAV
+        hovers there from then on, sending ``tail_bits`` per slot.
+    tail_bits : ndarray, shape (K,)
+        Bits per slot at the final point [bit].
+    """
+
+    origin: FloatArray
+    direction: FloatArray
+    s: FloatArray
+    z: FloatArray
+    bits: FloatArray
+    snr_db: FloatArray
+    cum_bits: FloatArray
+    converged: NDArray[np.bool_]
+    tail_bits: FloatArray
+
+    def covers(self, need_bits: float, max_slots: int) -> bool:
+        """Whether this one-path profile answers a request for ``need_bits`` within ``max_slots``.
+
+        It does when it carried at least ``need_bits``, converged (its tail
+        is known), or already spans ``max_slots``: a longer simulation of the
+        same deterministic flight would only extend it.
+        """
+        return bool(self.cum_bits[-1, 0] >= need_bits or self.converged[0]
+                    or self.bits.shape[0] >= max_slots)
+
+    def delivery_offset(self, need_bits: FloatArray | float, path: int | None = None
+                        ) -> FloatArray:
+        """Slots from the start of the phase to the delivery, for each need.
+
+        ``need_bits`` [bit] broadcasts against the K paths (or indexes
+        ``path``); the result [slots] is ``inf`` where the data can never be
+        sent. The bits are compared with a relative slack of 1e-12, so that a
+        slot that completes the upload up to rounding completes it.
+        """
+        cum = self.cum_bits if path is None else self.cum_bits[:, [path]]
+        tail = self.tail_bits if path is None else self.tail_bits[[path]]
+        need = np.atleast_1d(np.asarray(need_bits, dtype=float))
+        if need.ndim == 1 and cum.shape[1] == 1:
+            need = need[:, None]  # (M, 1): several needs for one path
+        else:
+            need = np.broadcast_to(need, (need.shape[0] if need.ndim > 1 else 1, cum.shape[1]))
+        L = cum.shape[0] - 1
+        out = np.empty(need.shape, dtype=float)
+        for k in range(cum.shape[1]):
+            j = np.searchsorted(cum[:, k], need[:, k] * (1 - 1e-12), side="left")
+            within = j <= L
+            rest = need[:, k] - cum[L, k]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                extra = np.where(tail[k] > 0, np.ceil(rest / tail[k] - 1e-12), np.inf)
+            out[:, k] = np.where(within, j, L + extra)
+        return out if path is None else out[:, 0]
+
+    def positions(self, path: int, n_slots: int) -> FloatArray:
+        """Positions [m] at instants 0..n_slots of path ``path``, shape (n_slots+1, 3)."""
+        L = self.s.shape[0] - 1
+        idx = np.minimum(np.arange(n_slots + 1), L)
+        s = self.s[idx, path]
+        z = self.z[idx, path]
+        xy = self.origin[None, :2] + s[:, None] * self.direction[path][None, :]
+        return np.column_stack([xy, z])
+
+
+def transmission_profile(
+    scenario: Scenario, starts_m: FloatArray, need_bits: FloatArray | float, max_slots: int,
+) -> TransmissionProfile:
+    """Simulate the gradient-following transmission flights from K start points.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Gives the link (:mod:`aoi_des.config.link`), the envelope
+        ``[h_min, h_max]``, the minimum separation and ``v_max slot_s``.
+    starts_m : ndarray, shape (K, 3)
+        Positions where the transmission phases start (end of sensing) [m].
+    need_bits : float or ndarray, shape (K,)
+        Largest amount of data each path must carry [bit]; the simulation
+        stops when every path has carried it, converged, or ``max_slots``.
+    max_slots : int
+        Longest phase simulated [slots].
+
+    Returns
+    -------
+    TransmissionProfile
+        K paths.
+
+    Notes
+    -----
+    Each slot the UAV moves ``v_max * slot_s`` along the normalized SNR
+    gradient (central differences of step :data:`GRADIENT_STEP_M`; the
+    rate is increasing in the SNR, so the directions agree); the new point
+    is clipped to ``[h_min, h_max]`` and pushed out of the minimum-separation
+    disc around the antenna. When the step would not increase the SNR the
+    UAV has reached the best point it can reach and hovers (this makes the
+    flight stop at the constrained optimum instead of oscillating around it).
+
+    The slot loop is written out once here for arrays and once in
+    :func:`transmission_profile_scalar` for floats, with the same arithmetic;
+    ``tests/test_cycle.py`` checks that the two agree.
+    """
+    starts = np.atleast_2d(np.asarray(starts_m, dtype=float))
+    K = starts.shape[0]
+    zb = scenario.bs.position_m[2]
+    rel = starts[:, :2] - scenario.bs_position_m[None, :2]
+    s0 = np.linalg.norm(rel, axis=1)
+    # A start right above the antenna has no plane of its own: any will do.
+    direction = np.where(s0[:, None] > 0, rel / np.where(s0 > 0, s0, 1.0)[:, None],
+                         np.array([1.0, 0.0]))
+    need = np.broadcast_to(np.asarray(need_bits, dtype=float), (K,))
+    h0, h1 = scenario.uav.min_height_m, scenario.uav.max_height_m
+    sep = scenario.bs.min_separation_m
+    step = scenario.step_m
+    h = GRADIENT_STEP_M
+    s = s0.copy()
+    z = starts[:, 2].copy()
+    s_hist, z_hist = [s.copy()], [z.copy()]
+    bits_hist: list[FloatArray] = []
+    snr_hist: list[FloatArray] = []
+    cum = np.zeros(K)
+    cum_hist = [cum.copy()]
+    converged = np.zeros(K, dtype=bool)
+    for _ in range(int(max_slots)):
+        active = ~converged & (cum < need)
+        if not active.any():
+            break
+        # SNR at the current points and at the four gradient probes.
+        snr_all = plane_snr_db(scenario, np.concatenate([s, s + h, s - h, s, s]),
+                               np.concatenate([z, z, z, z + h, z - h])).reshape(5, K)
+        snr_now = snr_all[0]
+        b = slot_bits(scenario, snr_now)
+        bits_hist.append(b)
+        snr_hist.append(snr_now)
+        cum = cum + b
+        cum_hist.append(cum.copy())
+        gs = (snr_all[1] - snr_all[2]) / (2 * h)
+        gz = (snr_all[3] - snr_all[4]) / (2 * h)
+        norm = np.hypot(gs, gz)
+        ok = norm > 0
+        ns = s + np.where(ok, step * gs / np.where(ok, norm, 1.0), 0.0)
+        nz = np.clip(z + np.where(ok, step * gz / np.where(ok, norm, 1.0), 0.0), h0, h1)
+        ns, nz = _keep_separation(ns, nz, s, z, zb, sep, h0, h1, step)
+        bad = (np.hypot(ns, nz - zb) < sep - 1e-6) | (nz < h0 - 1e-9) | (nz > h1 + 1e-9)
+        stop = bad | (plane_snr_db(scenario, ns, nz) <= snr_now) | ~ok
+        converged |= stop & active
+        move = active & ~stop
+        s = np.where(move, ns, s)
+        z = np.where(move, nz, z)
+        s_hist.append(s.copy())
+        z_hist.append(z.copy())
+    return TransmissionProfile(
+        origin=scenario.bs_position_m.copy(),
+        direction=direction,
+        s=np.array(s_hist),
+        z=np.array(z_hist),
+        bits=np.array(bits_hist).reshape(-1, K),
+        snr_db=np.array(snr_hist).reshape(-1, K),
+        cum_bits=np.array(cum_hist),
+        converged=converged,
+        tail_bits=plane_bits_per_slot(scenario, s, z),
+    )
+
+
+def _keep_separation(ns: FloatArray, nz: FloatArray, s: FloatArray, z: FloatArray, zb: float,
+                     sep: float, h0: float, h1: float, step: float
+                     ) -> tuple[FloatArray, FloatArray]:
+    """Proposed points moved out of the separation disc and back to one step (arrays)."""
+    # Radial push-out in the (s, z) plane.
+    dz = nz - zb
+    r = np.hypot(ns, dz)
+    inside = r < sep
+    scale = np.where(inside, sep / np.where(r > 0, r, 1.0), 1.0)
+    ns = np.where(inside & (r > 0), ns * scale, ns)
+    nz = np.clip(np.where(inside & (r > 0), zb + dz * scale, nz), h0, h1)
+    # If clipping broke the separation again, move radially in s only.
+    dz = nz - zb
+    still = np.hypot(ns, dz) < sep - 1e-9
+    ns = np.where(still, np.sign(np.where(ns == 0, 1.0, ns)) * np.sqrt(
+        np.maximum(sep * sep - dz * dz, 0.0)) + 0.0, ns)
+    # Never move more than one step.
+    mv = np.hypot(ns - s, nz - z)
+    too_far = mv > step * (1 + 1e-9)
+    fac = np.where(too_far, step / np.where(mv > 0, mv, 1.0), 1.0)
+    return np.where(too_far, s + (ns - s) * fac, ns), np.where(too_far, z + (nz - z) * fac, nz)
+
+
+def transmission_profile_scalar(
+    scenario: Scenario, start_m: FloatArray, need_bits: float, max_slots: int
+) -> TransmissionProfile:
+    """One transmission flight on Python floats: :func:`transmission_profile` for K = 1.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    start_m : ndarray, shape (3,)
+        Position where the transmission phase starts [m].
+    need_bits : float
+        Data to carry [bit]; the flight stops when it is sent, at
+        convergence, or after ``max_slots``.
+    max_slots : int
+        Longest phase simulated [slots].
+
+    Returns
+    -------
+    TransmissionProfile
+        One path.
+
+    Notes
+    -----
+    The algorithm of :func:`transmission_profile`, slot by slot through the
+    ``_scalar`` twins of the link (:func:`aoi_des.config.link.plane_snr_db_scalar`):
+    a slot costs a few microseconds instead of the tens that numpy's
+    per-call overhead costs on arrays of one element.
+    """
+    bx, by, zb = (float(c) for c in scenario.bs.position_m)
+    rx, ry = float(start_m[0]) - bx, float(start_m[1]) - by
+    s0 = math.hypot(rx, ry)
+    direction = np.array([[rx / s0, ry / s0]]) if s0 > 0 else np.array([[1.0, 0.0]])
+    h0, h1 = scenario.uav.min_height_m, scenario.uav.max_height_m
+    sep = scenario.bs.min_separation_m
+    step = scenario.step_m
+    h = GRADIENT_STEP_M
+    hypot, sqrt = math.hypot, math.sqrt
+    s, z = s0, float(start_m[2])
+    s_hist, z_hist = [s], [z]
+    bits_hist: list[float] = []
+    snr_hist: list[float] = []
+    cum_hist = [0.0]
+    cum = 0.0
+    converged = False
+    for _ in range(int(max_slots)):
+        if cum >= need_bits:
+            break
+        snr_now = plane_snr_db_scalar(scenario, s, z)
+        b = slot_bits_scalar(scenario, snr_now)
+        bits_hist.append(b)
+        snr_hist.append(snr_now)
+        cum = cum + b
+        cum_hist.append(cum)
+        gs = (plane_snr_db_scalar(scenario, s + h, z) - plane_snr_db_scalar(scenario, s - h, z)) \
+            / (2 * h)
+        gz = (plane_snr_db_scalar(scenario, s, z + h) - plane_snr_db_scalar(scenario, s, z - h)) \
+            / (2 * h)
+        norm = hypot(gs, gz)
+        if not norm > 0:
+            converged = True
+            s_hist.append(s)
+            z_hist.append(z)
+            break
+        ns = s + step * gs / norm
+        nz = min(max(z + step * gz / norm, h0), h1)
+        dz = nz - zb
+        r = hypot(ns, dz)
+        if r < sep and r > 0:
+            ns, nz = ns * sep / r, zb + dz * sep / r
+        nz = min(max(nz, h0), h1)
+        dz = nz - zb
+        if hypot(ns, dz) < sep - 1e-9:
+            ns = (1.0 if ns >= 0 else -1.0) * sqrt(max(sep * sep - dz * dz, 0.0))
+        mv = hypot(ns - s, nz - z)
+        if mv > step * (1 + 1e-9):
+            ns, nz = s + (ns - s) * step / mv, z + (nz - z) * step / mv
+        bad = hypot(ns, nz - zb) < sep - 1e-6 or nz < h0 - 1e-9 or nz > h1 + 1e-9
+        converged = bad or plane_snr_db_scalar(scenario, ns, nz) <= snr_now
+        if not converged:
+            s, z = ns, nz
+        s_hist.append(s)
+        z_hist.append(z)
+        if converged:
+            break
+    return TransmissionProfile(
+        origin=scenario.bs_position_m.copy(), direction=direction,
+        s=np.array(s_hist)[:, None], z=np.array(z_hist)[:, None],
+        bits=np.array(bits_hist, dtype=float).reshape(-1, 1),
+        snr_db=np.array(snr_hist, dtype=float).reshape(-1, 1),
+        cum_bits=np.array(cum_hist)[:, None], converged=np.array([converged]),
+        tail_bits=np.array([plane_bits_per_slot_scalar(scenario, s, z)]),
+    )
+
+
+class TransmissionCache:
+    """Transmission flights of one scenario, by start point (bounded, least recently used).
+
+    Cycles of a task usually end their sensing flight at the same point
+    (above the target at ``h_min``), so the same transmission flight is asked
+    for again and again by the greedy policy, the DP and the paper's
+    iterations. :meth:`profile` answers a request from a stored flight when
+    that flight covers it (:meth:`TransmissionProfile.covers`), and
+    otherwise computes it with :func:`transmission_profile_scalar` and
+    stores it in place of the shorter one.
+
+    The flight is deterministic, so what the cache holds never changes an
+    answer, only its cost: a covered request gets the prefix of the longer
+    flight, which is the flight it would have computed.
+
+    Parameters
+    ----------
+    max_entries : int
+        Bound on the stored flights (>= 1). When a new start point would
+        exceed it, the least recently used flight is dropped. A flight of
+        L slots holds about 56 L bytes; the paper scenario's flights are a
+        few hundred slots, so the default bound holds some tens of MB at
+        most.
+
+    Notes
+    -----
+    A cache serves one scenario: the first call binds it, and a call with
+    another (unequal) scenario raises :class:`~aoi_des.errors.ArgumentError`
+    (field ``cache``). :func:`aoi_des.planning.policies.plan` makes a fresh
+    cache per call unless one is given, so callers that plan one scenario
+    with several policies can share one.
+    """
+
+    def __init__(self, max_entries: int = 4096) -> None:
+        if isinstance(max_entries, bool) or not isinstance(max_entries, int) or max_entries < 1:
+            raise ArgumentError("max_entries", max_entries, "must be an integer >= 1")
+        self.max_entries = max_entries
+        self.hits = 0
+        self.misses = 0
+        self._scenario: Scenario | None = None
+        self._profiles: OrderedDict[tuple[float, float, float], TransmissionProfile] = \
+            OrderedDict()
+
+    def __len__(self) -> int:
+        return len(self._profiles)
+
+    def __repr__(self) -> str:
+        return (f"TransmissionCache({len(self)}/{self.max_entries} flights, "
+                f"{self.hits} hits, {self.misses} misses)")
+
+    def clear(self) -> None:
+        """Drop every stored flight (and the scenario binding)."""
+        self._profiles.clear()
+        self._scenario = None
+
+    def _bind(self, scenario: Scenario) -> None:
+        if self._scenario is None:
+            self._scenario = scenario
+        elif scenario is not self._scenario and scenario != self._scenario:
+            raise ArgumentError("cache", self, f"serves scenario {self._scenario.name!r}, not "
+                                f"{scenario.name!r}; use one cache per scenario")
+
+    def profile(self, scenario: Scenario, start_m: FloatArray, need_bits: float,
+                max_slots: int) -> TransmissionProfile:
+        """The transmission flight from ``start_m`` [m] for ``need_bits`` [bit], ``max_slots``.
+
+        Same arguments and result as :func:`transmission_profile_scalar`
+        (the result may be longer than asked: a stored flight that covers
+        the request).
+        """
+        self._bind(scenario)
+        key = (float(start_m[0]), float(start_m[1]), float(start_m[2]))
+        prof = self._profiles.get(key)
+        if prof is not None and prof.covers(need_bits, max_slots):
+            self.hits += 1
+            self._profiles.move_to_end(key)
+            return prof
+        self.misses += 1
+        prof = transmission_profile_scalar(scenario, np.asarray(start_m, dtype=float), need_bits,
+                                           max_slots)
+        self._profiles[key] = prof
+        self._profiles.move_to_end(key)
+        while len(self._profiles) > self.max_entries:
+            self._profiles.popitem(last=False)
+        return prof
+
+
+__all__ = [
+    "GRADIENT_STEP_M",
+    "TransmissionCache",
+    "TransmissionProfile",
+    "transmission_profile",
+    "transmission_profile_scalar",
+]
