@@ -1,8 +1,10 @@
 """Tests of the benchmark suite (aoi_des.bench, ``aoi-des bench``).
 
 * the command: ``aoi-des bench --quick --json --out FILE`` runs once (about
-  half a minute) and reports the eight measurements with numeric ratios and
+  a minute) and reports the nine measurements with numeric ratios and
   targets; nothing is asserted about speed;
+* the record of a measurement: its median ratio, and the repeats that other
+  processes disturbed, on fixed samples; the child processes' command line;
 * correctness of the slot-ticking reference model, which the suite times
   against the engine: identical per-task totals, peaks and counters for the
   same random numbers, on planned plans and (hypothesis) on random
@@ -14,23 +16,28 @@
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import io
 import json
 import math
+import subprocess
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+import simpy
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import aoi_des
-from aoi_des.bench import suite as bench
-from aoi_des.engines import des
-from aoi_des.cli.main import main
+from aoi_des import bench
+from aoi_des.bench import timing
+from aoi_des.bench.processes import child_command
 from aoi_des.cli.bench import table
-from aoi_des.config.schema import scenario_from_dict
+from aoi_des.cli.main import main
+from aoi_des.engines import des
 from aoi_des.engines.streams import replication_streams
 from aoi_des.planning.schedule import Cycle, Plan
 
@@ -43,9 +50,6 @@ T0 = 2  # the paper scenario's attempt_slots t0
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, Any], Path]:
     out = tmp_path_factory.mktemp("bench") / "bench.json"
-    import contextlib
-    import io
-
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
         status = main(["bench", "--quick", "--json", "--quiet", "--out", str(out)])
@@ -53,13 +57,13 @@ def quick(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, Any], Pat
     return json.loads(buf.getvalue()), out
 
 
-def test_quick_json_reports_all_eight(quick: tuple[dict[str, Any], Path]) -> None:
+def test_quick_json_reports_all_nine(quick: tuple[dict[str, Any], Path]) -> None:
     res, _ = quick
     names = [m["name"] for m in res["measurements"]]
     assert names == list(bench.MEASUREMENTS)
     assert names == ["simpy_overhead", "event_vs_slot", "vectorized_vs_simpy",
                      "vectorized_vs_rng_floor", "parallel_speedup", "memory_per_replication",
-                     "planner", "end_to_end"]
+                     "planner", "scalar_transmission", "end_to_end"]
     for m in res["measurements"]:
         for key in ("ratio", "ratio_min", "ratio_max", "target"):
             assert isinstance(m[key], float) and math.isfinite(m[key]), (m["name"], key)
@@ -98,6 +102,17 @@ def test_quick_event_vs_slot_identical_and_counts(quick: tuple[dict[str, Any], P
     assert m["end_to_end"]["b"]["status"] == "complete"
 
 
+def test_quick_scalar_transmission_twins_fly_the_same_flight(
+        quick: tuple[dict[str, Any], Path]) -> None:
+    res, _ = quick
+    m = {r["name"]: r for r in res["measurements"]}["scalar_transmission"]
+    assert m["same_flight"] is True
+    assert m["a"]["slots"] == m["b"]["slots"] > 0
+    assert m["max_bits_difference_relative"] < 1e-9
+    assert m["direction"] == ">=" and m["target"] == 3.0 and m["a"]["unit"] == "us/slot"
+    assert "carrying" in table(res)
+
+
 def test_out_file_and_table(quick: tuple[dict[str, Any], Path]) -> None:
     res, out = quick
     assert json.loads(out.read_text()) == res
@@ -116,6 +131,40 @@ def test_unknown_measurement_is_a_usage_error(capsys: pytest.CaptureFixture[str]
 
 
 # --------------------------------------------------------------------------- #
+# The record and the child processes
+# --------------------------------------------------------------------------- #
+def test_record_ratio_quiet_leaves_out_the_disturbed_repeats() -> None:
+    loud = timing.DISTURBED_CORES + 0.5
+    a = timing.side("a", "s", [1.0, 1.0, 1.0, 1.0, 1.0], load=[0.0, loud, 0.0, 0.0, 0.0])
+    b = timing.side("b", "s", [2.0, 3.0, 4.0, 5.0, 6.0], load=[0.0, 0.0, 0.0, loud, 0.0])
+    rec = timing.record("x", "b / a", a, b, [2.0, 3.0, 4.0, 5.0, 6.0], 3.5, ">=", "x")
+    assert (rec["ratio"], rec["ratio_min"], rec["ratio_max"]) == (4.0, 2.0, 6.0)
+    assert rec["met"] is True and rec["repeats"] == 5
+    assert rec["disturbed_repeats"] == 2 and rec["other_load_max_cores"] == loud
+    assert rec["ratio_quiet"] == 4.0  # the median of 2, 4 and 6
+    assert a["other_load_cores"] == [0.0, loud, 0.0, 0.0, 0.0]
+
+
+def test_record_without_loads_has_no_quiet_ratio() -> None:
+    a = timing.side("a", "s", [1.0], load=[None])
+    rec = timing.record("x", "b / a", a, a, [1.0], 1.0, "<=", "x", extra_ok=False, notes="n")
+    assert "ratio_quiet" not in rec and "other_load_cores" not in a
+    assert rec["met"] is False and rec["notes"] == "n"
+
+
+def test_busy_child_starts_at_the_wall_time_it_is_sent() -> None:
+    p = subprocess.run(child_command("busy", "1000"), input="0\n", capture_output=True,
+                       text=True, check=True, timeout=60)
+    ready, seconds = p.stdout.split()
+    assert ready == "ready" and 0.0 < float(seconds) < 1.0
+
+
+def test_unknown_child_is_a_usage_error() -> None:
+    p = subprocess.run(child_command("nope"), capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2 and "nope" in p.stderr
+
+
+# --------------------------------------------------------------------------- #
 # Event counting
 # --------------------------------------------------------------------------- #
 @pytest.mark.parametrize("n", [2, 3, 10, 1234])
@@ -131,8 +180,6 @@ def test_bare_timeouts_needs_two_events() -> None:
 
 
 def test_count_events_counts_the_stopping_event_and_restores_step() -> None:
-    import simpy
-
     original = simpy.Environment.step
     sc = scenario_with_horizon(20)
     with bench.count_events() as counted:
@@ -177,9 +224,8 @@ def test_slot_reference_identical_to_engine_on_planned_plans(
 
 @functools.cache
 def scenario_with_horizon(horizon: int, n_tasks: int = 2) -> aoi_des.Scenario:
-    doc = aoi_des.load_scenario("paper").to_dict()
-    doc["tasks"] = doc["tasks"][:n_tasks]
-    return scenario_from_dict(doc, {"timing.horizon_slots": horizon})
+    tasks = aoi_des.load_scenario("paper").to_dict()["tasks"][:n_tasks]
+    return aoi_des.load_scenario("paper", {"tasks": tasks, "timing.horizon_slots": horizon})
 
 
 def make_cycle(task: int, start: int, flight: int, attempts: int, p: float,

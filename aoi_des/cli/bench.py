@@ -17,6 +17,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from aoi_des.bench import MEASUREMENTS, run_benchmarks
+from aoi_des.cli.output import jsonable as _jsonable
+from aoi_des.errors import AoiDesError
+
 
 def _side(s: dict[str, Any]) -> str:
     if "median" in s:
@@ -28,8 +32,60 @@ def _side(s: dict[str, Any]) -> str:
     return "-"
 
 
-def table(result: dict[str, Any]) -> str:
-    """The readable table of a :func:`aoi_des.bench.run_benchmarks` result."""
+def _parallel_lines(m: dict[str, Any]) -> list[str]:
+    raw, eng = m["raw_machine_scaling"], m["engine_scaling"]
+    return [f"  raw machine scaling (2 busy loops vs 1): {raw['ratio']:.3g} "
+            f"[{raw['ratio_min']:.3g}, {raw['ratio_max']:.3g}]; speedup / raw "
+            f"scaling = {m['speedup_over_raw_scaling']:.3g}",
+            f"  engine scaling (2 independent SimPy processes vs 1): "
+            f"{eng['ratio']:.3g} [{eng['ratio_min']:.3g}, {eng['ratio_max']:.3g}]; "
+            f"speedup / engine scaling = {m['speedup_over_engine_scaling']:.3g}"]
+
+
+def _rng_floor_lines(m: dict[str, Any]) -> list[str]:
+    pg = m["per_generator_floor"]
+    bd = m["breakdown"]
+    return [f"  per-replication-Generator floor: {pg['median']:.4g} {pg['unit']} "
+            f"(engine / it = {m['ratio_vs_per_generator_floor']:.3g}); engine split: "
+            f"uniforms {bd['sensing_uniforms']['median']:.3g}, AoI "
+            f"{bd['simulate_uniforms']['median']:.3g} {bd['unit']}"]
+
+
+def _planner_lines(m: dict[str, Any]) -> list[str]:
+    pp = m["a"]["per_policy"]
+    return ["  paper scenario per policy: " + ", ".join(
+        f"{p} {v['median']:.3g} s" for p, v in pp.items())]
+
+
+def _memory_lines(m: dict[str, Any]) -> list[str]:
+    return [f"  {s['label']}: {s['peak_rss_small_bytes'] / 2**20:.1f} -> "
+            f"{s['peak_rss_large_bytes'] / 2**20:.1f} MiB; result table "
+            f"{s['result_table_bytes_per_replication']:.0f} bytes/replication"
+            for s in (m["a"], m["b"])]
+
+
+def _transmission_lines(m: dict[str, Any]) -> list[str]:
+    gap = m["max_bits_difference_relative"]
+    start = ", ".join(f"{x:g}" for x in m["start_m"])
+    return [f"  flight from ({start}) m carrying {m['need_bits']:g} bits: "
+            f"{m['a']['slots']} slots (scalar), {m['b']['slots']} (vectorised); carried bits "
+            f"differ by at most {'-' if gap is None else f'{gap:.2g}'} of the need"]
+
+
+#: Extra lines of the measurements that have more than two sides to show.
+_DETAILS = {"parallel_speedup": _parallel_lines, "vectorized_vs_rng_floor": _rng_floor_lines,
+            "planner": _planner_lines, "memory_per_replication": _memory_lines,
+            "scalar_transmission": _transmission_lines}
+
+
+def _load_line(m: dict[str, Any]) -> str:
+    q = m["ratio_quiet"]
+    return (f"  other processes' load: up to {m['other_load_max_cores']:.2f} cores; "
+            f"{m['disturbed_repeats']}/{m['repeats']} repeats disturbed (> "
+            f"0.25 cores); ratio over the quiet repeats: {'-' if q is None else f'{q:.3g}'}")
+
+
+def _summary(result: dict[str, Any]) -> str:
     rows = [("name", "a (median [min, max])", "b (median [min, max])", "ratio [min, max]",
              "target", "met")]
     for m in result["measurements"]:
@@ -41,42 +97,19 @@ def table(result: dict[str, Any]) -> str:
     w = [max(len(r[k]) for r in rows) for k in range(len(rows[0]))]
     lines = ["  ".join(c.ljust(w[k]) for k, c in enumerate(r)).rstrip() for r in rows]
     lines.insert(1, "  ".join("-" * x for x in w))
-    out = ["\n".join(lines), ""]
+    return "\n".join(lines)
+
+
+def table(result: dict[str, Any]) -> str:
+    """The readable table of a :func:`aoi_des.bench.run_benchmarks` result."""
+    out = [_summary(result), ""]
     for m in result["measurements"]:
         out.append(f"{m['name']}:")
         out.append(f"  a: {m['a']['label']}")
         out.append(f"  b: {m['b']['label']}")
-        if m["name"] == "parallel_speedup":
-            raw, eng = m["raw_machine_scaling"], m["engine_scaling"]
-            out.append(f"  raw machine scaling (2 busy loops vs 1): {raw['ratio']:.3g} "
-                       f"[{raw['ratio_min']:.3g}, {raw['ratio_max']:.3g}]; speedup / raw "
-                       f"scaling = {m['speedup_over_raw_scaling']:.3g}")
-            out.append(f"  engine scaling (2 independent SimPy processes vs 1): "
-                       f"{eng['ratio']:.3g} [{eng['ratio_min']:.3g}, {eng['ratio_max']:.3g}]; "
-                       f"speedup / engine scaling = {m['speedup_over_engine_scaling']:.3g}")
-        if m["name"] == "vectorized_vs_rng_floor":
-            pg = m["per_generator_floor"]
-            bd = m["breakdown"]
-            out.append(f"  per-replication-Generator floor: {pg['median']:.4g} {pg['unit']} "
-                       f"(engine / it = {m['ratio_vs_per_generator_floor']:.3g}); engine split: "
-                       f"uniforms {bd['sensing_uniforms']['median']:.3g}, AoI "
-                       f"{bd['simulate_uniforms']['median']:.3g} {bd['unit']}")
-        if m["name"] == "planner":
-            pp = m["a"]["per_policy"]
-            out.append("  paper scenario per policy: " + ", ".join(
-                f"{p} {v['median']:.3g} s" for p, v in pp.items()))
-        if m["name"] == "memory_per_replication":
-            for k in ("a", "b"):
-                s = m[k]
-                out.append(f"  {s['label']}: {s['peak_rss_small_bytes'] / 2**20:.1f} -> "
-                           f"{s['peak_rss_large_bytes'] / 2**20:.1f} MiB; result table "
-                           f"{s['result_table_bytes_per_replication']:.0f} bytes/replication")
+        out.extend(_DETAILS.get(m["name"], lambda _: [])(m))
         if "other_load_max_cores" in m:
-            q = m["ratio_quiet"]
-            out.append(f"  other processes' load: up to {m['other_load_max_cores']:.2f} cores; "
-                       f"{m['disturbed_repeats']}/{m['repeats']} repeats disturbed (> "
-                       f"0.25 cores); ratio over the quiet repeats: "
-                       f"{'-' if q is None else f'{q:.3g}'}")
+            out.append(_load_line(m))
         if m.get("notes"):
             out.append(f"  {m['notes']}")
     mc = result["machine"]
@@ -90,10 +123,6 @@ def table(result: dict[str, Any]) -> str:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from aoi_des.bench.suite import MEASUREMENTS, run_benchmarks
-    from aoi_des.cli.main import _jsonable
-    from aoi_des.errors import AoiDesError
-
     only = None
     if args.only:
         only = [x.strip() for x in args.only.split(",") if x.strip()]
@@ -129,6 +158,6 @@ def register(sub: Any, add_common: Any) -> None:
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.add_argument("--out", default=None, metavar="FILE", help="also write the JSON to FILE")
     p.add_argument("--only", default=None, metavar="NAMES",
-                   help="comma list of measurements to run (default: all eight)")
+                   help="comma list of measurements to run (default: all)")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.set_defaults(func=cmd_bench)

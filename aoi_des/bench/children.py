@@ -1,0 +1,144 @@
+"""The child processes of the benchmark suite, run as ``python -m aoi_des.bench.children``.
+
+::
+
+    python -m aoi_des.bench.children busy ITERATIONS
+    python -m aoi_des.bench.children engine PLAN_FILE REPLICATIONS
+    python -m aoi_des.bench.children memory PLAN_FILE REPLICATIONS ENGINE
+
+``busy``
+    A pure-Python busy loop of ``ITERATIONS`` iterations (the machine's raw
+    scaling of ``parallel_speedup``). Prints ``ready``, reads a wall time
+    (``time.time()``) from stdin, starts at that instant and prints the
+    loop's duration [s]. The loop touches nothing but two integers, so the
+    modules loaded with the package do not enter its working set.
+``engine``
+    Loads the pickled plan, warms up with 20 SimPy replications, prints
+    ``ready``, waits for ``go`` on stdin, runs ``REPLICATIONS`` replications
+    of :func:`aoi_des.engines.chunk.simulate_chunk` (``engine="des"``) and
+    prints their duration [s] (the engine's scaling of ``parallel_speedup``).
+``memory``
+    Runs :func:`aoi_des.simulate` on the pickled plan (``n_jobs=1``) and
+    prints one JSON line: the peak resident memory (``VmHWM``) before and
+    after [bytes], the size of the result table [bytes] and the replication
+    count (``memory_per_replication``).
+
+The parent side of each protocol is :mod:`aoi_des.bench.processes`. The
+children import the package (``python -m`` imports the parents of the
+module), so their interpreter starts in about a second instead of the few
+milliseconds of a bare ``python -S``; the busy loop and the engine run
+therefore start on a signal sent once every child is ready.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pickle
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from aoi_des import Plan, simulate
+from aoi_des.engines.chunk import simulate_chunk
+
+from .sizes import SEED
+
+try:
+    import resource
+except ImportError:  # pragma: no cover - not on Unix
+    resource = None  # type: ignore[assignment]
+
+__all__ = ["busy", "main", "peak_rss_bytes"]
+
+
+def _ready() -> str:
+    """Say ``ready`` on stdout; the parent's answer (one line of stdin)."""
+    print("ready", flush=True)
+    return sys.stdin.readline().strip()
+
+
+def busy(iterations: int) -> float:
+    """The busy loop: wait for the start time on stdin; the loop's duration [s]."""
+    start_at = float(_ready())
+    time.sleep(max(0.0, start_at - time.time()))
+    t = time.perf_counter()
+    x = 0
+    for i in range(iterations):
+        x += i * i
+    return time.perf_counter() - t
+
+
+def _load_plan(path: Path) -> Plan:
+    with open(path, "rb") as f:
+        plan: Plan = pickle.load(f)
+    return plan
+
+
+def engine(plan_file: Path, replications: int) -> float:
+    """SimPy replications after ``go`` on stdin: their duration [s]."""
+    plan = _load_plan(plan_file)
+    simulate_chunk(plan, SEED, 0, 20, engine="des")
+    _ready()
+    t = time.perf_counter()
+    simulate_chunk(plan, SEED, 0, replications, engine="des")
+    return time.perf_counter() - t
+
+
+def peak_rss_bytes() -> int:
+    """This process's peak resident memory so far (``VmHWM``, else ``ru_maxrss``) [bytes]."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    if resource is None:  # pragma: no cover - neither Linux nor Unix
+        return 0
+    return int(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss) * 1024
+
+
+def memory(plan_file: Path, replications: int, engine_name: str) -> dict[str, Any]:
+    """Peak memory around one ``simulate`` run of the pickled plan."""
+    plan = _load_plan(plan_file)
+    before = peak_rss_bytes()
+    res = simulate(plan.scenario, "dp", replications=replications, seed=SEED, n_jobs=1,
+                   engine=engine_name, plans={"dp": plan})
+    kept = int(res.replications.memory_usage(deep=True).sum())
+    return {"hwm_before": before, "hwm": peak_rss_bytes(), "result_table_bytes": kept,
+            "replications": replications}
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="python -m aoi_des.bench.children",
+                                 description="child processes of the benchmark suite")
+    sub = ap.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("busy", help="pure-Python busy loop started at a wall time read on stdin")
+    p.add_argument("iterations", type=int)
+    p = sub.add_parser("engine", help="SimPy replications of a pickled plan, after 'go'")
+    p.add_argument("plan_file", type=Path)
+    p.add_argument("replications", type=int)
+    p = sub.add_parser("memory", help="peak memory of one simulate run (JSON)")
+    p.add_argument("plan_file", type=Path)
+    p.add_argument("replications", type=int)
+    p.add_argument("engine", choices=["vectorized", "des"])
+    return ap
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run one child; its result goes to stdout (seconds, or a JSON line)."""
+    args = _parser().parse_args(argv)
+    if args.command == "busy":
+        print(busy(args.iterations), flush=True)
+    elif args.command == "engine":
+        print(engine(args.plan_file, args.replications), flush=True)
+    else:
+        print(json.dumps(memory(args.plan_file, args.replications, args.engine)), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

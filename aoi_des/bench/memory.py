@@ -1,0 +1,55 @@
+"""Peak resident memory per replication of a Monte Carlo run.
+
+``memory_per_replication``
+    Peak resident memory (``VmHWM``) of fresh subprocesses running
+    :func:`aoi_des.simulate` with 10^4 and 10^6 replications (vectorized)
+    and 10^3 and 10^5 (SimPy), ``n_jobs=1``; the ratio is the larger of the
+    two engines' marginal bytes per replication,
+    ``(peak_large - peak_small) / (R_large - R_small)``, which removes the
+    fixed baseline (interpreter, imports, plan). Target: at most 100 bytes.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from aoi_des import Plan
+
+from .processes import memory_child, plan_file
+from .sizes import Sizes
+from .timing import record
+
+__all__ = ["memory_per_replication"]
+
+
+def _engine_side(plan_path: Path, engine: str, sizes: tuple[int, int]) -> dict[str, Any]:
+    """One engine's marginal bytes per replication, from one child per size."""
+    small, large = sizes
+    lo = memory_child(plan_path, small, engine)
+    hi = memory_child(plan_path, large, engine)
+    per = (hi["hwm"] - lo["hwm"]) / (large - small)
+    return {
+        "label": f"{engine}: peak RSS at {small} vs {large} replications",
+        "unit": "bytes/replication", "bytes_per_replication": per,
+        "peak_rss_small_bytes": lo["hwm"], "peak_rss_large_bytes": hi["hwm"],
+        "baseline_rss_bytes": lo["hwm_before"],
+        "result_table_bytes_per_replication": hi["result_table_bytes"] / large,
+        "replications": [small, large]}
+
+
+def memory_per_replication(plan: Plan, s: Sizes, tmp: Path) -> dict[str, Any]:
+    """The ``memory_per_replication`` record (one child process per engine and size)."""
+    plan_path = plan_file(plan, tmp)
+    vec = _engine_side(plan_path, "vectorized", s.memory_vectorized)
+    sim = _engine_side(plan_path, "des", s.memory_des)
+    worst = max(vec["bytes_per_replication"], sim["bytes_per_replication"])
+    return record(
+        "memory_per_replication", "peak resident memory per replication beyond the fixed "
+                                  "baseline (larger of the two engines)",
+        vec, sim, [worst], 100.0, "<=", "bytes/replication",
+        notes=("fresh subprocess per run (simulate, one policy, n_jobs=1, no trace), VmHWM; "
+               "the result table itself is measured as result_table_bytes_per_replication "
+               "(int64 index, total and per-task totals; int32 peaks and counters; a "
+               "categorical policy); the rest of the peak is the chunk arrays joined while "
+               "the table is built; one run per size (memory is not timing noise)"))
