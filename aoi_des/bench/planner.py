@@ -3,8 +3,9 @@
 ``planner``
     Planning time of the paper scenario with dp, greedy and random (each
     against 2 s), and of dp on a large case, N = 20 tasks and T = 10^5 slots
-    (against 60 s). Each repeat plans on freshly built scenarios (the
-    planner caches transmission profiles on the scenario object). The ratio
+    (against 60 s). Each repeat plans freshly built scenarios, each plan
+    with a fresh cache of transmission flights (``plan`` without a
+    ``cache``): nothing computed by a previous repeat is reused. The ratio
     is the largest measured / target. Target: at most 1.
 ``scalar_transmission``
     Time per simulated slot of the rate-gradient transmission flight
@@ -47,7 +48,7 @@ TARGETS_S = {"paper": 2.0, "large": 60.0}
 
 
 def _plan_timer(s: Sizes, policy: str, large: bool = False) -> Callable[[], float]:
-    """Timer: seconds to plan a freshly built scenario (no cached flights from before)."""
+    """Timer: seconds to plan a freshly built scenario (nothing reused from before)."""
     def f() -> float:
         sc = large_scenario(s.large_tasks, s.large_horizon) if large \
             else paper_scenario(s.paper_horizon, s.paper_tasks)

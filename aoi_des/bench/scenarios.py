@@ -32,8 +32,8 @@ def large_scenario(n_tasks: int = 20, horizon_slots: int = 100_000,
 def paper_scenario(horizon: int | None = None, tasks: int | None = None) -> Scenario:
     """The paper scenario, optionally with another horizon or only its first ``tasks`` tasks.
 
-    Built afresh on every call: the planner caches transmission flights on
-    the scenario object, and a timed plan must not find them there.
+    Built afresh on every call, so that a timed plan finds nothing a
+    previous one left on the scenario object.
     """
     overrides: dict[str, Any] = {}
     if tasks is not None:

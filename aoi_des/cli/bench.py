@@ -18,8 +18,8 @@ from pathlib import Path
 from typing import Any
 
 from aoi_des.bench import MEASUREMENTS, run_benchmarks
-from aoi_des.cli.output import jsonable as _jsonable
 from aoi_des.errors import AoiDesError
+from aoi_des.experiments.output import jsonable
 
 
 def _side(s: dict[str, Any]) -> str:
@@ -135,7 +135,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         print(f"bench: {line}", file=sys.stderr, flush=True)
 
     res = run_benchmarks(quick=args.quick, progress=None if args.quiet else progress, only=only)
-    text = json.dumps(_jsonable(res), indent=2)
+    text = json.dumps(jsonable(res), indent=2)
     if args.out:
         out = Path(args.out)
         out.parent.mkdir(parents=True, exist_ok=True)
