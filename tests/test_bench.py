@@ -152,7 +152,7 @@ def test_record_without_loads_has_no_quiet_ratio() -> None:
     assert rec["met"] is False and rec["notes"] == "n"
 
 
-def test_busy_child_starts_at_the_wall_time_it_is_sent() -> None:
+def test_busy_child_says_ready_then_runs_from_the_start_time_sent() -> None:
     p = subprocess.run(child_command("busy", "1000"), input="0\n", capture_output=True,
                        text=True, check=True, timeout=60)
     ready, seconds = p.stdout.split()
