@@ -2,15 +2,19 @@
 
 Most tests call ``aoi_des.cli.main([...])`` and read stdout/stderr with
 capsys (fast); a few run the real program in a subprocess
-(``python -m aoi_des.cli`` and the ``aoi-des`` console script) to check the
-exit status and that no traceback reaches the user.
+(``python -m aoi_des`` and the ``aoi-des`` console script) to check the
+exit status, that no traceback reaches the user and what ``--help`` imports.
 
 * help: the top-level help lists the commands; every command and
   sub-command (found by walking the parser, so commands added later are
-  covered) answers ``--help``;
+  covered) answers ``--help``, and every option has a help text;
+* errors: one line ``aoi-des: error: ...``, status 2, for argparse's errors
+  (naming the command) and the library's (its parameter names rewritten
+  into the command's flags; scenario and campaign keys kept);
 * ``scenario show --json``, ``link --json`` and ``plan --policy all --json``
-  against the Python API;
+  against the Python API; the plan's table names the tasks;
 * ``--set`` overrides;
+* ``simulate --out``: the files of ``SimulationResult.write``;
 * every bad scenario of tests/conftest.py: exit status 2, one line on
   stderr, no traceback.
 """
@@ -28,10 +32,14 @@ import numpy as np
 import pytest
 
 from aoi_des import link_budget, load_scenario
-
-from aoi_des.model import aoi
+from aoi_des.cli import scenario as scenario_cli
+from aoi_des.cli.campaign import FLAGS as CAMPAIGN_FLAGS
 from aoi_des.cli.main import build_parser, main
+from aoi_des.cli.output import cli_message
 from aoi_des.config.link import best_snr_in_envelope
+from aoi_des.config.schema import bundled_dir
+from aoi_des.errors import StoreError
+from aoi_des.model import aoi
 
 CYCLE_FIELDS = ("task", "start_slot", "sensing_start_slot", "attempts", "generation_slot",
                 "transmission_start_slot", "delivery_slot", "success_probability")
@@ -60,18 +68,19 @@ def assert_one_line_error(rc: int, out: str, err: str) -> str:
 # --------------------------------------------------------------------------- #
 # Help
 # --------------------------------------------------------------------------- #
-def _command_paths(parser: argparse.ArgumentParser, prefix: tuple[str, ...] = ()
-                   ) -> list[tuple[str, ...]]:
-    paths = []
+def _parsers(parser: argparse.ArgumentParser, prefix: tuple[str, ...] = ()
+             ) -> list[tuple[tuple[str, ...], argparse.ArgumentParser]]:
+    out = []
     for action in parser._actions:
         if isinstance(action, argparse._SubParsersAction):
             for name, sub in action.choices.items():
-                paths.append((*prefix, name))
-                paths.extend(_command_paths(sub, (*prefix, name)))
-    return paths
+                out.append(((*prefix, name), sub))
+                out.extend(_parsers(sub, (*prefix, name)))
+    return out
 
 
-COMMANDS = _command_paths(build_parser())
+PARSERS = _parsers(build_parser())
+COMMANDS = [path for path, _ in PARSERS]
 
 
 def test_top_level_help_lists_the_commands(capsys: pytest.CaptureFixture[str]) -> None:
@@ -107,13 +116,137 @@ def test_no_command_prints_help_and_exits_2(capsys: pytest.CaptureFixture[str]) 
     assert rc == 2 and out == "" and "usage: aoi-des scenario" in err
 
 
+@pytest.mark.parametrize("path", COMMANDS, ids=[" ".join(p) for p in COMMANDS])
+def test_every_option_has_help(path: tuple[str, ...]) -> None:
+    parser = dict(PARSERS)[path]
+    missing = [a.option_strings or a.dest for a in parser._actions
+               if not isinstance(a, argparse._SubParsersAction) and not a.help]
+    assert missing == []
+
+
+def test_simulate_help_says_what_the_total_is(capsys: pytest.CaptureFixture[str]) -> None:
+    rc, out, _ = run(capsys, "simulate", "--help")
+    text = " ".join(out.split())
+    assert rc == 0
+    assert "sum, over the T slots of the horizon and the N tasks, of each task's age [slots]" \
+        in text
+    for flag in ("--min-replications", "--max-replications", "--precision", "--confidence"):
+        assert flag in text
+
+
+def test_commands_load_only_for_the_command_that_runs(capsys: pytest.CaptureFixture[str]
+                                                      ) -> None:
+    # The top-level help of the lazy parser (no command module imported) is
+    # the full parser's: the one-line helps of main.COMMANDS are the modules'.
+    assert build_parser([]).format_help() == build_parser().format_help()
+    rc, out, _ = run(capsys, "--help")
+    assert rc == 0 and out == build_parser().format_help()
+
+
 def test_argparse_errors_are_one_line_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
     line = assert_one_line_error(*run(capsys, "frobnicate"))
-    assert "invalid choice: 'frobnicate'" in line
+    assert line.startswith("aoi-des: error: argument COMMAND: invalid choice: 'frobnicate'")
     line = assert_one_line_error(*run(capsys, "link"))
-    assert "--uav" in line
+    assert line == "aoi-des: error: link: the following arguments are required: --uav"
     line = assert_one_line_error(*run(capsys, "plan", "--seed", "x"))
-    assert "--seed" in line
+    assert line == "aoi-des: error: plan: argument --seed: must be an integer >= 0, not 'x'"
+    line = assert_one_line_error(*run(capsys, "simulate", "--replications", "many"))
+    assert line == "aoi-des: error: simulate: argument --replications: invalid int value: 'many'"
+    line = assert_one_line_error(*run(capsys, "campaign", "export", "--store", "s.sqlite",
+                                      "--format", "xls", "--out", "o.xls"))
+    assert line.startswith("aoi-des: error: campaign export: argument --format: invalid choice")
+    line = assert_one_line_error(*run(capsys, "scenario", "show", "--frobnicate"))
+    assert line == "aoi-des: error: unrecognized arguments: --frobnicate"
+
+
+def test_library_errors_are_one_line_exit_2(capsys: pytest.CaptureFixture[str],
+                                            tmp_path: Path) -> None:
+    for argv, expected in [
+        (["scenario", "show", "--set", "sensing.p_th=1.5"],
+         "aoi-des: error: sensing.p_th = 1.5: must be in (0, 1)"),
+        (["link", "--uav", "1,2"],
+         "aoi-des: error: --uav '1,2': must be three finite numbers X,Y,Z in metres"),
+        (["plan", "nosuch"], "aoi-des: error: scenario = 'nosuch': no such bundled scenario"),
+        (["simulate", "--replications", "0"], "aoi-des: error: --replications 0: must be >= 1"),
+        (["campaign", "status", "--store", str(tmp_path / "none.sqlite")],
+         f"aoi-des: error: --store '{tmp_path / 'none.sqlite'}': no such file"),
+    ]:
+        line = assert_one_line_error(*run(capsys, *argv))
+        assert line.startswith(expected), (argv, line)
+
+
+@pytest.mark.parametrize(("argv", "expected", "absent"), [
+    (["simulate", "--jobs", "0", "--replications", "5"], "aoi-des: error: --jobs 0: ", "n_jobs"),
+    (["campaign", "run", "quick_campaign", "--store", "{tmp}/x.sqlite", "--jobs", "0"],
+     "aoi-des: error: --jobs 0: ", "n_jobs"),
+    (["simulate", "--precision", "2"], "aoi-des: error: --precision 2.0: must be",
+     "target_rel_halfwidth"),
+    (["simulate", "--precision", "0.1", "--min-replications", "1"],
+     "aoi-des: error: --min-replications 1: must be >= 2", "min_replications"),
+    (["simulate", "--confidence", "1.5"], "aoi-des: error: --confidence 1.5: ", "confidence ="),
+    (["simulate", "--policy", "dpp"], "aoi-des: error: --policy 'dpp': unknown policy (choose "
+     "from dp, greedy, random, all); did you mean 'dp'?", "plans"),
+    (["plan", "--policy", "greedy,dpp"], "aoi-des: error: --policy 'dpp': unknown policy",
+     "plans"),
+    (["simulate", "--engine", "vectorized", "--link", "los-nlos"],
+     "aoi-des: error: --engine 'vectorized': ", "link="),
+    (["simulate", "--set", "sensing.pth=0.5"],
+     "aoi-des: error: sensing.pth: unknown key; did you mean 'sensing.p_th'?", "--sensing"),
+    (["simulate", "--set", "sensing.p_th"], "aoi-des: error: --set ", "override"),
+    (["campaign", "export", "--store", "{tmp}/none.sqlite", "--format", "csv", "--out",
+      "{tmp}/o.csv"], "aoi-des: error: --store '{tmp}/none.sqlite': no such file", "store ="),
+    # Keys of a scenario or campaign keep their names, even where a flag has the same one.
+    (["simulate", "--set", "link=3"], "aoi-des: error: link = 3: must be a table", "--link"),
+    (["plan", "--set", "seed=3"], "aoi-des: error: seed: unknown key", "--seed"),
+    (["campaign", "run", "quick_campaign", "--store", "{tmp}/x.sqlite", "--set", "seed=-1"],
+     "aoi-des: error: seed = -1: ", "--seed"),
+])
+def test_errors_name_the_flags(capsys: pytest.CaptureFixture[str], tmp_path: Path,
+                               argv: list[str], expected: str, absent: str) -> None:
+    argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
+    line = assert_one_line_error(*run(capsys, *argv))
+    assert line.startswith(expected.replace("{tmp}", str(tmp_path))), line
+    assert absent not in line
+    assert not (tmp_path / "x.sqlite").exists()
+
+
+def test_engine_and_link_named_by_their_flags_in_the_reason(
+    capsys: pytest.CaptureFixture[str]
+) -> None:
+    line = assert_one_line_error(*run(capsys, "simulate", "--engine", "vectorized", "--link",
+                                      "los-nlos"))
+    assert "--link los-nlos" in line and "--engine des" in line
+
+
+def test_cli_message_rewrites_backquoted_parameters() -> None:
+    e = StoreError("store", "s.sqlite", "results would mix code versions; `force` continues "
+                   "anyway")
+    assert cli_message(e, CAMPAIGN_FLAGS) == ("--store 's.sqlite': results would mix code "
+                                              "versions; --force continues anyway")
+    # Without the command's flags, the library's own text.
+    assert cli_message(e, {}) == str(e)
+
+
+def test_flags_are_options_of_their_command() -> None:
+    for path, parser in PARSERS:
+        flags = parser.get_default("flags") or {}
+        options = {s for a in parser._actions for s in a.option_strings}
+        if any(isinstance(a, argparse._SubParsersAction) for a in parser._actions):
+            continue  # a command with actions: each action has its options
+        assert set(flags.values()) - options <= {"--store", "--jobs", "--backend", "--force",
+                                                  "--scheduler-address", "--reference",
+                                                  "--format", "--out"} \
+            if path[0] == "campaign" else set(flags.values()) <= options, path
+
+
+def test_keyboard_interrupt_is_one_line_exit_130(capsys: pytest.CaptureFixture[str],
+                                                 monkeypatch: pytest.MonkeyPatch) -> None:
+    def interrupted(args: argparse.Namespace) -> int:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(scenario_cli, "cmd_list", interrupted)
+    rc, out, err = run(capsys, "scenario", "list")
+    assert rc == 130 and out == "" and err == "aoi-des: interrupted\n"
 
 
 # --------------------------------------------------------------------------- #
@@ -316,11 +449,80 @@ def test_plan_text_and_empty_plan(capsys: pytest.CaptureFixture[str]) -> None:
     assert "no update cycle fits" in rec["reason"]
 
 
+def test_plan_table_names_the_tasks(capsys: pytest.CaptureFixture[str]) -> None:
+    T = 8000
+    rc, out, err = run(capsys, "plan", "--policy", "greedy", "--set", f"timing.horizon_slots={T}")
+    assert rc == 0, err
+    lines = out.splitlines()
+    head = next(i for i, ln in enumerate(lines) if ln.split()[:1] == ["task"])
+    end = next(i for i, ln in enumerate(lines) if ln.startswith("   expected total AoI"))
+    rows = [ln.split() for ln in lines[head + 1:end]]
+    names = load_scenario("paper").task_names
+    assert rows and all(r[0] in names for r in rows)
+    rc, out, _ = run(capsys, "plan", "--policy", "greedy", "--json", "--set",
+                     f"timing.horizon_slots={T}")
+    cycles = json.loads(out)["policies"]["greedy"]["cycles"]
+    assert [c["task_name"] for c in cycles] == [names[c["task"]] for c in cycles]
+    assert [c["task_name"] for c in cycles] == [r[0] for r in rows]
+
+
 def test_plan_unknown_policy(capsys: pytest.CaptureFixture[str]) -> None:
     line = assert_one_line_error(*run(capsys, "plan", "--policy", "best"))
     assert "--policy 'best'" in line and "dp, greedy, random, all" in line
     line = assert_one_line_error(*run(capsys, "plan", "--cycle-method", "simplex"))
     assert "--cycle-method" in line
+
+
+# --------------------------------------------------------------------------- #
+# A campaign file where a scenario is expected, and the other way round
+# --------------------------------------------------------------------------- #
+def test_validate_a_campaign_file_says_so(capsys: pytest.CaptureFixture[str]) -> None:
+    f = bundled_dir() / "fig1_total_time.toml"
+    line = assert_one_line_error(*run(capsys, "scenario", "validate", str(f)))
+    assert "is a campaign file, not a scenario" in line
+    assert line.endswith(f"aoi-des campaign show {f}")
+    assert "unknown key" not in line
+
+
+def test_campaign_show_of_a_scenario_file_says_so(capsys: pytest.CaptureFixture[str]) -> None:
+    line = assert_one_line_error(*run(capsys, "campaign", "show",
+                                      str(bundled_dir() / "paper.toml")))
+    assert "scenario file" in line and "not a campaign" in line
+
+
+# --------------------------------------------------------------------------- #
+# simulate --out
+# --------------------------------------------------------------------------- #
+SIMULATE = ("simulate", "--policy", "greedy", "--replications", "20", "--jobs", "1", "--set",
+            "timing.horizon_slots=3000")
+
+
+def test_simulate_out_writes_the_tables_with_their_metadata(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    out = tmp_path / "res" / "run.csv"
+    rc, text, err = run(capsys, *SIMULATE, "--out", str(out))
+    assert rc == 0, err
+    names = ["run.csv", "run_summary.csv", "run_task_summary.csv", "run_paired.csv"]
+    assert sorted(f.name for f in out.parent.iterdir()) == sorted(
+        [*names, *(f"{n}.meta.json" for n in names)])
+    assert text.splitlines()[-1] == ("wrote " + ", ".join(str(out.parent / n) for n in names)
+                                     + " with their .meta.json metadata")
+    meta = json.loads((out.parent / "run_summary.csv.meta.json").read_text())
+    assert meta["table"] == "summary" and meta["seed"] == 0
+    rc, _, err = run(capsys, *SIMULATE, "--out", str(tmp_path / "run.json"))
+    assert rc == 0, err
+    doc = json.loads((tmp_path / "run.json").read_text())
+    assert set(doc["policies"]) == {"greedy"} and doc["policies"]["greedy"]["replications"] == 20
+
+
+def test_simulate_out_errors(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    line = assert_one_line_error(*run(capsys, *SIMULATE, "--out", str(tmp_path / "r.txt")))
+    assert line.startswith(f"aoi-des: error: --out '{tmp_path / 'r.txt'}': use a .csv")
+    (tmp_path / "file").write_text("")
+    bad = tmp_path / "file" / "r.csv"
+    line = assert_one_line_error(*run(capsys, *SIMULATE, "--out", str(bad)))
+    assert line.startswith(f"aoi-des: error: --out '{bad}': ")
 
 
 # --------------------------------------------------------------------------- #
@@ -362,3 +564,39 @@ def test_console_script_missing_file(tmp_path: Path) -> None:
     assert r.stderr.splitlines() == [f"aoi-des: error: file = '{missing}': no such file"]
     r = subprocess.run([str(script), "--help"], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0 and "plan" in r.stdout
+
+
+def test_python_m_aoi_des_is_the_command() -> None:
+    r = subprocess.run(_module_cmd("--help"), capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and r.stdout.startswith("usage: aoi-des")
+    r = subprocess.run(_module_cmd("--version"), capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and r.stdout.startswith("aoi-des ")
+    r = subprocess.run(_module_cmd("plan", "--policy", "dpp"), capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 2 and r.stdout == ""
+    assert r.stderr.splitlines() == ["aoi-des: error: --policy 'dpp': unknown policy (choose "
+                                     "from dp, greedy, random, all); did you mean 'dp'?"]
+    r = subprocess.run(_module_cmd("simulate", "--jobs", "x"), capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 2
+    assert r.stderr == "aoi-des: error: simulate: argument --jobs: invalid int value: 'x'\n"
+
+
+HEAVY = ("pandas", "scipy", "simpy", "joblib")
+
+
+def _loaded_after(code: str) -> set[str]:
+    r = subprocess.run([sys.executable, "-c", code + "\nimport sys\nprint(' '.join(sorted("
+                        "m for m in sys.modules if m.split('.')[0] in " + repr(HEAVY) + ")))"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    return {m.split(".")[0] for m in r.stdout.split()}
+
+
+def test_help_does_not_import_the_numerics() -> None:
+    if _loaded_after("import aoi_des"):
+        pytest.skip("the package's __init__ imports the numerics itself")
+    code = ("import contextlib, io\nfrom aoi_des.cli.main import main\n"
+            "with contextlib.redirect_stdout(io.StringIO()), contextlib.suppress(SystemExit):\n"
+            "    main(['--help'])")
+    assert _loaded_after(code) == set()

@@ -10,61 +10,40 @@
     aoi-des campaign summary --store PATH [--json | --csv] [--reference POLICY]
     aoi-des campaign export --store PATH --format csv|parquet --out FILE
 
-A thin layer over :mod:`aoi_des.campaign` and :mod:`aoi_des.runner`.
+A thin layer over :func:`aoi_des.load_campaign`, :func:`aoi_des.run_campaign` and
+the store reports (:func:`aoi_des.campaign_status`, ...).
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from collections.abc import Callable
 from typing import Any
 
+from aoi_des import campaign_status, campaign_summary, export, load_campaign, run_campaign
+from aoi_des.cli.arguments import add_json, add_set, overrides
+from aoi_des.cli.output import SET_FLAGS, fmt, print_json, print_names
+from aoi_des.config.schema import bundled_dir
+from aoi_des.experiments.campaign import bundled_campaigns
 
-def _overrides(items: list[str] | None) -> dict[str, Any]:
-    from aoi_des.config.schema import parse_override
-
-    out: dict[str, Any] = {}
-    for it in items or []:
-        k, v = parse_override(it)
-        out[k] = v
-    return out
-
-
-def _print_json(obj: Any) -> None:
-    from aoi_des.cli.main import _print_json as pj
-
-    pj(obj)
-
-
-def _fmt(v: Any) -> str:
-    if v is None:
-        return "-"
-    if isinstance(v, float):
-        return "-" if math.isnan(v) else f"{v:.6g}"
-    return str(v)
+#: Parameters of the campaign functions and the flags that set them (none is
+#: a key of a campaign file: ``seed`` or ``link`` there name the file's keys).
+FLAGS = {**SET_FLAGS, "store": "--store", "store_path": "--store", "n_jobs": "--jobs",
+         "backend": "--backend", "scheduler_address": "--scheduler-address",
+         "force": "--force", "reference": "--reference", "fmt": "--format", "out": "--out"}
 
 
 def cmd_list(args: argparse.Namespace) -> int:
-    from aoi_des.experiments.campaign import bundled_campaigns
-    from aoi_des.config.schema import bundled_dir
-
-    names = bundled_campaigns()
-    if args.json:
-        _print_json({"bundled": names, "folder": str(bundled_dir())})
-    else:
-        print("\n".join(names))
+    print_names(bundled_campaigns(), bundled_dir(), args.json)
     return 0
 
 
 def cmd_show(args: argparse.Namespace) -> int:
-    from aoi_des.experiments.campaign import load_campaign
-
-    c = load_campaign(args.file, _overrides(args.set))
+    c = load_campaign(args.file, overrides(args.set))
     rec = c.record()
     if args.json:
-        _print_json(rec)
+        print_json(rec)
         return 0
     r = c.replications
     rule = (f"{r.count} each" if not r.sequential else
@@ -81,15 +60,12 @@ def cmd_show(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from aoi_des.experiments.campaign import load_campaign
-    from aoi_des.experiments.runner import run_campaign
-
-    c = load_campaign(args.file, _overrides(args.set))
+    c = load_campaign(args.file, overrides(args.set))
     rec = run_campaign(c, args.store, n_jobs=args.jobs, backend=args.backend,
                        scheduler_address=args.scheduler_address,
                        progress=False if args.quiet else None, force=args.force)
     if args.json:
-        _print_json(rec.to_dict())
+        print_json(rec.to_dict())
     elif not args.quiet or rec.failures:
         print(f"campaign {rec.campaign_id}: {rec.status}; points {rec.points_done} done, "
               f"{rec.points_failed} failed of {rec.points_total}; {rec.replications_run} "
@@ -101,11 +77,9 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_status(args: argparse.Namespace) -> int:
-    from aoi_des.experiments.reports import campaign_status
-
     st = campaign_status(args.store)
     if args.json:
-        _print_json(st)
+        print_json(st)
         return 0
     c, n = st["campaign"], st["counts"]
     print(f"store {st['store']}: campaign {c['campaign_name']!r} "
@@ -123,7 +97,7 @@ def cmd_status(args: argparse.Namespace) -> int:
         grid = ", ".join(f"{k}={v}" for k, v in r["grid"].items())
         tail = grid + (f"  ERROR: {r['error']}" if r["error"] else "")
         print(f"  {r['point']:>5}  {r['policy']:<7} {r['status']:<8} {r['stored']:>7} "
-              f"{_fmt(r['needed']):>7}  {tail}")
+              f"{fmt(r['needed']):>7}  {tail}")
     return 0
 
 
@@ -134,14 +108,12 @@ SUMMARY_COLUMNS = ["policy", "status", "replications", "mean", "ci_low", "ci_hig
 
 
 def cmd_summary(args: argparse.Namespace) -> int:
-    from aoi_des.experiments.reports import campaign_summary
-
     df = campaign_summary(args.store, reference=args.reference or "dp")
     if args.csv:
         df.to_csv(sys.stdout, index=False)
         return 0
     if args.json:
-        _print_json(df.astype(object).where(df.notna(), None).to_dict(orient="records"))
+        print_json(df.astype(object).where(df.notna(), None).to_dict(orient="records"))
         return 0
     if not len(df):
         print("no points")
@@ -160,49 +132,34 @@ def cmd_summary(args: argparse.Namespace) -> int:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    from aoi_des.experiments.reports import export
-
     n = export(args.store, args.format, args.out)
     if args.json:
-        _print_json({"rows": n, "out": args.out, "format": args.format})
+        print_json({"rows": n, "out": args.out, "format": args.format})
     else:
         print(f"{n} rows -> {args.out}")
     return 0
 
 
-def register(sub: Any, add_common: Callable[..., None]) -> None:
-    """Add the ``campaign`` command to the ``aoi-des`` subparsers.
+SET_HELP = ("override a campaign key (repeatable), e.g. seed=3, replications.count=100, "
+            "overrides.timing.horizon_slots=3000, grid.sensing.p_th=[0.9,0.99]; part of the "
+            "campaign definition, so resume a store with the same --set")
 
-    ``add_common`` (the scenario commands' positional scenario, ``--set`` and
-    ``--json``) is not used: a campaign's ``--set`` takes campaign keys.
-    """
-    sp = sub.add_parser("campaign", help="run and inspect simulation campaigns (grids of points)")
-    csub = sp.add_subparsers(dest="action", metavar="ACTION", parser_class=type(sp))
 
-    def campaign_args(p: argparse.ArgumentParser) -> None:
-        p.add_argument("file", help="campaign TOML file or bundled name (e.g. fig1_total_time)")
-        p.add_argument("--set", action="append", metavar="KEY=VALUE",
-                       help="override a campaign key (repeatable), e.g. seed=3, "
-                            "replications.count=100, overrides.timing.horizon_slots=3000, "
-                            "grid.sensing.p_th=[0.9,0.99]; part of the campaign definition, "
-                            "so resume a store with the same --set")
-        p.add_argument("--json", action="store_true", help="machine-readable output")
+def _campaign_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("file", help="campaign TOML file or bundled name (e.g. fig1_total_time)")
+    add_set(p, SET_HELP)
+    add_json(p)
 
-    def store_arg(p: argparse.ArgumentParser) -> None:
-        p.add_argument("--store", required=True, metavar="PATH",
-                       help="SQLite results store (WAL mode)")
 
-    p = csub.add_parser("list", help="bundled campaigns")
-    p.add_argument("--json", action="store_true", help="machine-readable output")
-    p.set_defaults(func=cmd_list)
+def _store_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--store", required=True, metavar="PATH",
+                   help="SQLite results store (WAL mode)")
 
-    p = csub.add_parser("show", help="the campaign's expanded points")
-    campaign_args(p)
-    p.set_defaults(func=cmd_show)
 
+def _add_run(csub: Any) -> None:
     p = csub.add_parser("run", help="run or resume a campaign into a store")
-    campaign_args(p)
-    store_arg(p)
+    _campaign_args(p)
+    _store_arg(p)
     p.add_argument("--jobs", type=int, default=None, metavar="J",
                    help="worker processes (default: all cores; Dask: local cluster size)")
     p.add_argument("--backend", choices=["loky", "dask"], default="loky",
@@ -214,29 +171,46 @@ def register(sub: Any, add_common: Callable[..., None]) -> None:
                    help="continue a store written by another code version")
     p.set_defaults(func=cmd_run)
 
+
+def _add_reports(csub: Any) -> None:
     p = csub.add_parser("status", help="what is done, missing and failed")
-    store_arg(p)
-    p.add_argument("--json", action="store_true", help="machine-readable output")
+    _store_arg(p)
+    add_json(p)
     p.set_defaults(func=cmd_status)
 
     p = csub.add_parser("summary", help="statistics per point and policy")
-    store_arg(p)
+    _store_arg(p)
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--json", action="store_true", help="machine-readable output")
+    add_json(g)
     g.add_argument("--csv", action="store_true", help="CSV on stdout")
     p.add_argument("--reference", default=None, metavar="POLICY",
                    help="policy for the paired differences (default dp)")
     p.set_defaults(func=cmd_summary)
 
     p = csub.add_parser("export", help="tidy per-replication data to CSV or Parquet")
-    store_arg(p)
-    p.add_argument("--format", required=True, choices=["csv", "parquet"])
-    p.add_argument("--out", required=True, metavar="FILE")
-    p.add_argument("--json", action="store_true", help="machine-readable output")
+    _store_arg(p)
+    p.add_argument("--format", required=True, choices=["csv", "parquet"],
+                   help="file format (Parquet needs pyarrow)")
+    p.add_argument("--out", required=True, metavar="FILE",
+                   help="the file to write (a CSV gets a FILE.meta.json sidecar)")
+    add_json(p)
     p.set_defaults(func=cmd_export)
 
-    def missing(a: argparse.Namespace) -> int:
-        sp.print_help(sys.stderr)
-        return 2
 
-    sp.set_defaults(func=missing)
+def register(sub: Any, add_common: Callable[..., None]) -> None:
+    """Add the ``campaign`` command to the ``aoi-des`` subparsers.
+
+    ``add_common`` (the scenario commands' positional scenario, ``--set`` and
+    ``--json``) is not used: a campaign's ``--set`` takes campaign keys.
+    """
+    sp = sub.add_parser("campaign", help="run and inspect simulation campaigns (grids of points)")
+    csub = sp.add_subparsers(dest="action", metavar="ACTION", parser_class=type(sp))
+    p = csub.add_parser("list", help="bundled campaigns")
+    add_json(p)
+    p.set_defaults(func=cmd_list)
+    p = csub.add_parser("show", help="the campaign's expanded points")
+    _campaign_args(p)
+    p.set_defaults(func=cmd_show)
+    _add_run(csub)
+    _add_reports(csub)
+    sp.set_defaults(usage_of=sp, flags=FLAGS)

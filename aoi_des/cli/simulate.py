@@ -3,107 +3,118 @@
 from __future__ import annotations
 
 import argparse
-import json
-from pathlib import Path
+from collections.abc import Callable
 from typing import Any
 
-from aoi_des.errors import AoiDesError
+from aoi_des import Scenario, SimulationResult, plan, simulate
+from aoi_des.cli.arguments import add_cycle_method, add_policy, add_seed, load, policy_names
+from aoi_des.cli.output import SET_FLAGS, print_json
 
 LINKS = ("mean", "los-nlos", "los-nlos-shadowing")
 ENGINES = ("auto", "des", "vectorized")
 
+#: Parameters of :func:`aoi_des.simulate` and the flags that set them.
+FLAGS = {**SET_FLAGS, "policy": "--policy", "cycle_method": "--cycle-method",
+         "replications": "--replications", "seed": "--seed", "n_jobs": "--jobs",
+         "engine": "--engine", "link": "--link", "target_rel_halfwidth": "--precision",
+         "min_replications": "--min-replications", "max_replications": "--max-replications",
+         "confidence": "--confidence", "chunk_size": "--chunk-size", "batch": "--batch",
+         "out": "--out"}
 
-def _policy_list(text: str) -> list[str] | str:
-    if text == "all":
-        return "all"
-    return [p.strip() for p in text.split(",") if p.strip()]
+DESCRIPTION = (
+    "Plan the scenario with the given policies and simulate the plans over many sampled "
+    "realizations. The total AoI of a realization is the sum, over the T slots of the "
+    "horizon and the N tasks, of each task's age [slots]. Prints each policy's mean total "
+    "AoI with its confidence interval, the exact and approximate expectations of the plan, "
+    "and the paired differences between policies (common random numbers).")
+
+
+def run(args: argparse.Namespace, sc: Scenario) -> SimulationResult:
+    """:func:`aoi_des.simulate` with the command's arguments."""
+    names = policy_names(args.policy)
+    plans = None
+    if args.cycle_method:
+        plans = {p: plan(sc, p, seed=args.seed, cycle_method=args.cycle_method) for p in names}
+    return simulate(
+        sc, policy=names, replications=args.replications, seed=args.seed, n_jobs=args.jobs,
+        engine=args.engine, link=args.link, target_rel_halfwidth=args.precision,
+        min_replications=args.min_replications, max_replications=args.max_replications,
+        chunk_size=args.chunk_size, plans=plans, confidence=args.confidence, batch=args.batch)
+
+
+def summary_text(sc: Scenario, res: SimulationResult) -> str:
+    """Per policy the mean total AoI, its CI and expectations; the paired differences."""
+    lines = [f"scenario {sc.name!r}: T = {sc.horizon_slots} slots, N = {sc.n_tasks} tasks, "
+             f"link {res.link}, engine {res.engine}, seed {res.seed}, "
+             f"{res.runtime_s:.2f} s simulating"]
+    for r in res.summary.itertuples(index=False):
+        lines.append(f"  {r.policy:<7} total AoI {r.mean:.6g} slots, {100 * r.confidence:g}% "
+                     f"CI [{r.ci_low:.6g}, {r.ci_high:.6g}] (+-{100 * r.relative_half_width:.3f}"
+                     f"%), {r.replications} replications")
+        lines.append(f"          expected: exact {r.expected_exact:.6g} ({r.dev_exact_se:+.2f} "
+                     f"SE), approx {r.expected_approx:.6g} ({r.dev_approx_se:+.2f} SE)")
+    for r in res.paired.itertuples(index=False):
+        lines.append(f"  {r.policy_a} - {r.policy_b}: {r.diff_mean:.6g} slots, "
+                     f"{100 * r.confidence:g}% CI [{r.diff_ci_low:.6g}, {r.diff_ci_high:.6g}] "
+                     "(paired by replication)")
+    return "\n".join(lines)
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from aoi_des.cli import main as cli
-    from aoi_des.experiments.montecarlo import simulate
-
-    sc = cli._load(args)
-    plans = None
-    if args.cycle_method:
-        from aoi_des.planning.policies import plan
-
-        names = ["dp", "greedy", "random"] if args.policy == "all" else _policy_list(args.policy)
-        plans = {p: plan(sc, p, seed=args.seed, cycle_method=args.cycle_method) for p in names}
-    res = simulate(
-        sc, policy=_policy_list(args.policy), replications=args.replications, seed=args.seed,
-        n_jobs=args.jobs, engine=args.engine, link=args.link,
-        target_rel_halfwidth=args.precision, min_replications=args.min_replications,
-        max_replications=args.max_replications, plans=plans,
-    )
-    if args.out:
-        _write(res, Path(args.out))
+    sc = load(args)
+    res = run(args, sc)
+    files = res.write(args.out, argument="out") if args.out else []
     if args.json:
-        cli._print_json(res.to_json_dict() | {"scenario": sc.name})
+        print_json(res.to_json_dict() | {"scenario": sc.name})
         return 0
-    print(f"scenario {sc.name!r}: T = {sc.horizon_slots} slots, N = {sc.n_tasks} tasks, "
-          f"link {res.link}, engine {res.engine}, seed {res.seed}, "
-          f"{res.runtime_s:.2f} s simulating")
-    for r in res.summary.itertuples(index=False):
-        print(f"  {r.policy:<7} total AoI {r.mean:.6g} slots, 95% CI [{r.ci_low:.6g}, "
-              f"{r.ci_high:.6g}] (+-{100 * r.relative_half_width:.3f}%), {r.replications} "
-              "replications")
-        print(f"          expected: exact {r.expected_exact:.6g} ({r.dev_exact_se:+.2f} SE), "
-              f"approx {r.expected_approx:.6g} ({r.dev_approx_se:+.2f} SE)")
-    for r in res.paired.itertuples(index=False):
-        print(f"  {r.policy_a} - {r.policy_b}: {r.diff_mean:.6g} slots, 95% CI "
-              f"[{r.diff_ci_low:.6g}, {r.diff_ci_high:.6g}] (paired by replication)")
-    if args.out:
-        print(f"wrote {args.out}")
+    print(summary_text(sc, res))
+    tables = [str(f) for f in files if not f.name.endswith(".meta.json")]
+    if tables:
+        print("wrote " + ", ".join(tables)
+              + (" with their .meta.json metadata" if len(tables) < len(files) else ""))
     return 0
 
 
-def _write(res: Any, out: Path) -> None:
-    res.write(out, argument="--out")
+def _add_replications(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--replications", type=int, default=2000,
+                   help="number of replications without --precision (default 2000)")
+    p.add_argument("--precision", type=float, default=None, metavar="FRACTION",
+                   help="sequential stopping: replicate until every policy's CI half-width is "
+                        "at most this fraction of its mean, e.g. 0.005")
+    p.add_argument("--min-replications", type=int, default=100, metavar="N",
+                   help="with --precision: replications before the first check (default 100)")
+    p.add_argument("--max-replications", type=int, default=100_000, metavar="N",
+                   help="with --precision: stop there even if the precision is not reached "
+                        "(default 100000)")
+    p.add_argument("--batch", type=int, default=None, metavar="N",
+                   help="with --precision: least replications between two checks "
+                        "(default --min-replications)")
+    p.add_argument("--confidence", type=float, default=0.95, metavar="LEVEL",
+                   help="two-sided level of the confidence intervals (default 0.95)")
 
 
-def _checked(convert: Any, ok: Any, kind: str, rule: str) -> Any:
-    """An argparse ``type``: convert the text, then check it against ``rule``."""
-
-    def parse(text: str) -> Any:
-        try:
-            v = convert(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"must be {kind}, not {text!r}") from None
-        if not ok(v):
-            raise argparse.ArgumentTypeError(f"must be {rule}, not {v}")
-        return v
-
-    return parse
-
-
-_positive_int = _checked(int, lambda v: v > 0, "an integer", "> 0")
-_precision = _checked(float, lambda v: 0 < v < 1, "a number in (0, 1)", "in (0, 1)")
-_jobs = _checked(int, lambda v: v >= 1 or v == -1, "an integer", ">= 1 or -1 (all cores)")
-
-
-def register(sub: Any, add_common: Any) -> None:
+def register(sub: Any, add_common: Callable[..., None]) -> None:
+    """Add the ``simulate`` command to the ``aoi-des`` subparsers."""
     p = sub.add_parser(
         "simulate", help="plan and simulate: Monte Carlo AoI with confidence intervals",
-        description="Plan the scenario with the given policies and simulate the plans over "
-                    "many sampled realizations; prints the mean total AoI with its 95% CI, "
-                    "the exact and approximate expectations and paired differences.")
+        description=DESCRIPTION)
     add_common(p)
-    p.add_argument("--policy", default="dp", help="dp, greedy, random, a comma list, or all")
-    p.add_argument("--replications", type=_positive_int, default=2000,
-                   help="number of replications (default 2000)")
-    p.add_argument("--seed", type=int, default=0, help="root seed (default 0)")
-    p.add_argument("--jobs", type=_jobs, default=-1, help="worker processes (-1: all cores)")
+    add_policy(p)
+    add_cycle_method(p)
+    add_seed(p, "root seed of the replications and of the random policy")
+    _add_replications(p)
+    p.add_argument("--jobs", type=int, default=-1,
+                   help="worker processes (default -1: all cores; 1: in this process)")
+    p.add_argument("--chunk-size", type=int, default=None, metavar="N",
+                   help="replications per task of a worker (default: from a timed pilot "
+                        "chunk; the results do not depend on it)")
     p.add_argument("--engine", choices=ENGINES, default="auto",
                    help="auto (vectorized for the mean link), des (SimPy) or vectorized")
-    p.add_argument("--link", choices=LINKS, default="mean", help="BS link model")
-    p.add_argument("--precision", type=_precision, default=None,
-                   help="sequential stopping: target relative CI half-width, e.g. 0.005")
-    p.add_argument("--min-replications", type=_positive_int, default=100)
-    p.add_argument("--max-replications", type=_positive_int, default=100_000)
-    p.add_argument("--cycle-method", choices=["paper", "threshold", "brute-force"], default=None,
-                   help="one-cycle optimizer (default: the scenario's planner.cycle_method)")
+    p.add_argument("--link", choices=LINKS, default="mean",
+                   help="BS link model: mean (the paper's), los-nlos or los-nlos-shadowing "
+                        "(default mean)")
     p.add_argument("--out", default=None, metavar="FILE",
-                   help="write results: .csv / .parquet (per replication, plus *_summary) or "
-                        ".json")
-    p.set_defaults(func=cmd_simulate)
+                   help="write the results: FILE.csv or FILE.parquet (per replication, with "
+                        "FILE_summary, FILE_task_summary and FILE_paired next to it and the "
+                        "metadata), or FILE.json")
+    p.set_defaults(func=cmd_simulate, flags=FLAGS)

@@ -1,0 +1,106 @@
+"""``aoi-des plan``: plan the update cycles with one or more policies."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from aoi_des import Plan, expected_total_aoi, plan
+from aoi_des.cli.arguments import add_cycle_method, add_policy, add_seed, load, policy_names
+from aoi_des.cli.output import SET_FLAGS, print_json
+
+FLAGS = {**SET_FLAGS, "policy": "--policy", "cycle_method": "--cycle-method", "seed": "--seed"}
+
+#: Columns of a plan's table, ``task`` by name.
+COLUMNS = ["task", "start_slot", "sensing_start_slot", "attempts", "generation_slot",
+           "transmission_start_slot", "delivery_slot", "success_probability",
+           "flight_slots", "transmission_slots"]
+
+
+def plan_record(p: Plan) -> dict[str, Any]:
+    """JSON record of a plan: cycles (task index and name), expected totals, time split."""
+    split = p.time_split()
+    sens = split["flight_slots"] + split["attempt_slots"]
+    tx = split["transmission_slots"]
+    names = p.scenario.task_names
+    per_task = np.asarray(expected_total_aoi(p, "exact", per_task=True)).tolist()
+    return {
+        "cycles": [c.record() | {"task_name": names[c.task], "assumed_delivery_slot": a}
+                   for c, a in zip(p.cycles, p.assumed_delivery_slots, strict=True)],
+        "expected_total_aoi": {"exact": expected_total_aoi(p, "exact"),
+                               "approx": expected_total_aoi(p, "approx")},
+        "expected_task_aoi": dict(zip(names, per_task, strict=True)),
+        "time_split": split | {"sensing_to_transmission_ratio": sens / tx if tx else None},
+        "planning_time_s": p.planning_time_s,
+        "dropped_cycles": p.dropped_cycles,
+        "reason": p.reason,
+        "seed": p.seed,
+    }
+
+
+def plan_text(name: str, p: Plan, rec: dict[str, Any]) -> str:
+    """The cycles of a plan as a table (tasks by name), its expected AoI and time split."""
+    lines = [f"== policy {name}: {len(p)} cycles, planned in {p.planning_time_s:.2f} s"]
+    if p.reason:
+        lines.append(f"   note: {p.reason}")
+    if len(p):
+        df = p.to_frame()
+        df["task"] = [p.scenario.task_names[int(n)] for n in df["task"]]
+        lines.append(df[COLUMNS].to_string(index=False))
+    e = rec["expected_total_aoi"]
+    ts = rec["time_split"]
+    ratio = ts["sensing_to_transmission_ratio"]
+    lines.append(f"   expected total AoI: exact {e['exact']:.6g} slots, approx "
+                 f"{e['approx']:.6g} slots (approx - exact = {e['approx'] - e['exact']:.4g})")
+    lines.append(f"   time split [slots]: flight {ts['flight_slots']}, attempts "
+                 f"{ts['attempt_slots']}, transmission {ts['transmission_slots']}, idle "
+                 f"{ts['idle_slots']}; sensing/transmission = "
+                 + (f"{ratio:.4g}" if ratio is not None else "n/a"))
+    return "\n".join(lines)
+
+
+def comparison(records: dict[str, dict[str, Any]]) -> list[str]:
+    """How much lower the DP's expected total AoI is than each other policy's [%]."""
+    if "dp" not in records or len(records) < 2:
+        return []
+    ref = records["dp"]["expected_total_aoi"]["exact"]
+    out = []
+    for name, rec in records.items():
+        if name != "dp":
+            v = rec["expected_total_aoi"]["exact"]
+            out.append(f"dp vs {name}: {100 * (v - ref) / v:.2f}% lower expected total AoI")
+    return out
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    names = policy_names(args.policy)
+    sc = load(args)
+    plans = {name: plan(sc, name, seed=args.seed, cycle_method=args.cycle_method)
+             for name in names}
+    records = {name: plan_record(p) for name, p in plans.items()}
+    if args.json:
+        print_json({"scenario": sc.name, "horizon_slots": sc.horizon_slots,
+                    "policies": records})
+        return 0
+    for name, p in plans.items():
+        print(plan_text(name, p, records[name]))
+    for line in comparison(records):
+        print(line)
+    return 0
+
+
+def register(sub: Any, add_common: Callable[..., None]) -> None:
+    """Add the ``plan`` command to the ``aoi-des`` subparsers."""
+    p = sub.add_parser(
+        "plan", help="plan the update cycles (DP, greedy, random)",
+        description="Plan the scenario's update cycles over the horizon and print each "
+                    "policy's cycles, its expected total AoI (sum over the slots and the "
+                    "tasks of the expected age [slots]) and its time split.")
+    add_common(p)
+    add_policy(p)
+    add_seed(p, "seed of the random policy")
+    add_cycle_method(p)
+    p.set_defaults(func=cmd_plan, flags=FLAGS)
