@@ -155,8 +155,10 @@ def test_argparse_errors_are_one_line_exit_2(capsys: pytest.CaptureFixture[str])
     line = assert_one_line_error(*run(capsys, "campaign", "export", "--store", "s.sqlite",
                                       "--format", "xls", "--out", "o.xls"))
     assert line.startswith("aoi-des: error: campaign export: argument --format: invalid choice")
-    line = assert_one_line_error(*run(capsys, "scenario", "show", "--frobnicate"))
-    assert line == "aoi-des: error: unrecognized arguments: --frobnicate"
+    line = assert_one_line_error(*run(capsys, "scenario", "show", "paper", "--frob", "x"))
+    assert line == "aoi-des: error: scenario show: unrecognized arguments: --frob x"
+    line = assert_one_line_error(*run(capsys, "simulate", "--jobs", "2", "--frob"))
+    assert line == "aoi-des: error: simulate: unrecognized arguments: --frob"
 
 
 def test_library_errors_are_one_line_exit_2(capsys: pytest.CaptureFixture[str],

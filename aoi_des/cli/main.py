@@ -52,12 +52,18 @@ def error_line(text: str) -> str:
     return f"{PROG}: error: {text}\n"
 
 
+def usage_error(prog: str, message: str) -> NoReturn:
+    """Exit with the one line of an argument error of ``prog`` (``aoi-des simulate``)."""
+    command = prog.removeprefix(PROG).strip()
+    sys.stderr.write(error_line(f"{command}: {message}" if command else message))
+    sys.exit(EXIT_USAGE)
+
+
 class Parser(argparse.ArgumentParser):
     """An ``ArgumentParser`` whose errors are one line naming the command."""
 
     def error(self, message: str) -> NoReturn:
-        command = self.prog.removeprefix(PROG).strip()
-        self.exit(EXIT_USAGE, error_line(f"{command}: {message}" if command else message))
+        usage_error(self.prog, message)
 
 
 def _register(sub: argparse._SubParsersAction, name: str) -> None:
@@ -91,6 +97,16 @@ def command_of(argv: Sequence[str]) -> str | None:
     return word if word in COMMANDS else None
 
 
+def _parse(ap: argparse.ArgumentParser, argv: Sequence[str]) -> argparse.Namespace:
+    # argparse reports the arguments that no parser knows from the top-level
+    # parser; blame the command they were given to.
+    args, extra = ap.parse_known_args(argv)
+    if extra:
+        words = [w for w in (getattr(args, "command", None), getattr(args, "action", None)) if w]
+        usage_error(" ".join([PROG, *words]), f"unrecognized arguments: {' '.join(extra)}")
+    return args
+
+
 def _report(args: argparse.Namespace, e: AoiDesError) -> int:
     # The command that raised has imported the output module already.
     output = importlib.import_module("aoi_des.cli.output")
@@ -103,7 +119,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     command = command_of(argv)
     ap = build_parser([command] if command else [])
-    args = ap.parse_args(argv)
+    args = _parse(ap, argv)
     func: Callable[[argparse.Namespace], int] | None = getattr(args, "func", None)
     if func is None:
         getattr(args, "usage_of", ap).print_help(sys.stderr)
