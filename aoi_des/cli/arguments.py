@@ -5,8 +5,8 @@
 * :func:`load`: the scenario those arguments name (a campaign file given
   instead is said to be one);
 * :func:`add_policy`, :func:`policy_names`, :func:`add_seed` and
-  :func:`add_cycle_method`: the planning options
-  of ``plan`` and ``simulate``.
+  :func:`add_cycle_method`: the planning options of ``plan`` and
+  ``simulate``.
 """
 
 from __future__ import annotations

@@ -82,8 +82,8 @@ def table(rows: Sequence[tuple[str, Any]], title: str | None = None) -> str:
 
 def _flag_reason(reason: str, flags: Mapping[str, str]) -> str:
     def assignment(m: re.Match[str]) -> str:
-        flag = flags.get(m.group(1))
-        return f"{flag} {m.group(2).strip(chr(39))}" if flag else m.group(0)
+        flag, value = flags.get(m.group(1)), m.group(2).strip("'")
+        return f"{flag} {value}" if flag else m.group(0)
 
     reason = _ASSIGNMENT.sub(assignment, reason)
     return _QUOTED.sub(lambda m: flags.get(m.group(1), m.group(0)), reason)
