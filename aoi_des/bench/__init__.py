@@ -73,16 +73,12 @@ __all__ = [
     "slot_reference",
 ]
 
-MEASUREMENTS = ("simpy_overhead", "event_vs_slot", "vectorized_vs_simpy",
-                "vectorized_vs_rng_floor", "parallel_speedup", "memory_per_replication",
-                "planner", "scalar_transmission", "end_to_end")
-"""Names of the measurements, in the order they run."""
-
 #: The measurements that do not simulate the paper scenario's dp plan.
 _WITHOUT_PLAN = ("planner", "scalar_transmission", "end_to_end")
 
 _Runner = Callable[[Plan, Sizes, Path], dict[str, Any]]
 
+#: Each measurement, in the order they run: (the dp plan, the sizes, a temporary folder) -> record.
 _RUNNERS: dict[str, _Runner] = {
     "simpy_overhead": lambda plan, s, tmp: simpy_overhead(plan, s),
     "event_vs_slot": lambda plan, s, tmp: event_vs_slot(plan, s),
@@ -94,6 +90,9 @@ _RUNNERS: dict[str, _Runner] = {
     "scalar_transmission": lambda plan, s, tmp: scalar_transmission(s),
     "end_to_end": lambda plan, s, tmp: end_to_end(s, tmp),
 }
+
+MEASUREMENTS = tuple(_RUNNERS)
+"""Names of the measurements, in the order they run."""
 
 
 def _check_names(only: Sequence[str] | None) -> list[str]:
