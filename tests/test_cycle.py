@@ -45,6 +45,8 @@ from hypothesis import strategies as st
 
 from aoi_des import Scenario
 from aoi_des.config.link import snr_db_at
+from aoi_des.config.sections import CYCLE_METHODS
+from aoi_des.errors import ArgumentError
 from aoi_des.model import geometry as geo
 from aoi_des.model.sensing import attempts_needed
 from aoi_des.planning import cycle as cy
@@ -214,8 +216,10 @@ def test_optimize_cycle_dispatches_and_reports_infeasible(paper: Scenario) -> No
     assert cy.optimize_cycle(short, 0, x0, 0, 0.0, method="paper") is None
     assert cy.optimize_cycle(short, 0, x0, 0, 0.0, method="brute-force") is None
     assert cy.optimize_cycle(short, 0, x0, 0, 0.0, method="threshold") is None
-    with pytest.raises(ValueError, match="unknown cycle method"):
+    with pytest.raises(ArgumentError, match=r"^cycle_method = 'simplex': unknown cycle method"):
         cy.optimize_cycle(paper, 0, x0, 0, 0.0, method="simplex")
+    # The scenario file accepts exactly the optimizers there are.
+    assert tuple(cy.OPTIMIZERS) == CYCLE_METHODS
     # Starting after the horizon: nothing fits.
     assert cy.optimize_cycle(paper, 0, x0, paper.horizon_slots, 0.0) is None
 

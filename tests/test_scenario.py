@@ -13,6 +13,8 @@
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 import math
 import pickle
 import shutil
@@ -352,3 +354,42 @@ def test_load_by_path_and_by_str(tmp_path: Path) -> None:
     a, b = load_scenario(p), load_scenario(str(p))
     assert a == b
     assert a.name == "paper"  # the file's own name, not the file name
+
+
+# --------------------------------------------------------------------------- #
+# Metadata: source, overrides, digest
+# --------------------------------------------------------------------------- #
+def test_loader_records_the_source_and_the_overrides_in_order(tmp_path: Path) -> None:
+    sc = load_scenario("paper", {"sensing.p_th": 0.999, "timing.horizon_slots": 8000})
+    assert sc.source == "paper"
+    assert sc.overrides == (("sensing.p_th", 0.999), ("timing.horizon_slots", 8000))
+    again = sc.with_overrides({"radio.snr_threshold_db": 12.0})
+    assert again.source == "paper"
+    assert again.overrides == (*sc.overrides, ("radio.snr_threshold_db", 12.0))
+    f = tmp_path / "mine.toml"
+    f.write_text((bundled_dir() / "paper.toml").read_text())
+    assert load_scenario(f).source == str(f)
+    assert scenario_from_dict(sc.to_dict()).source == "<dict>"
+
+
+def test_metadata_takes_no_part_in_equality_nor_in_to_dict(paper: Scenario) -> None:
+    same = load_scenario("paper", {"sensing.p_th": paper.sensing.p_th})
+    assert same.overrides and same == paper and hash(same) == hash(paper)
+    assert same.to_dict() == paper.to_dict()
+    assert "source" not in paper.to_dict() and "overrides" not in paper.to_dict()
+
+
+def test_digest_is_the_sha256_of_the_canonical_json_of_to_dict(paper: Scenario) -> None:
+    text = json.dumps(paper.to_dict(), sort_keys=True, separators=(",", ":"))
+    assert paper.digest() == hashlib.sha256(text.encode()).hexdigest()
+    assert len(paper.digest()) == 64
+    # Equal parameters, equal digest, whatever the route; any change, another.
+    assert load_scenario("paper", {"sensing.p_th": paper.sensing.p_th}).digest() == \
+        paper.digest()
+    assert paper.with_overrides({"sensing.p_th": 0.999}).digest() != paper.digest()
+
+
+def test_metadata_survives_pickling(paper: Scenario) -> None:
+    sc = paper.with_overrides({"sensing.p_th": 0.999})
+    back = pickle.loads(pickle.dumps(sc))
+    assert back == sc and back.source == sc.source and back.overrides == sc.overrides

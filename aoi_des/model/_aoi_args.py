@@ -1,4 +1,4 @@
-"""Argument checks shared by :mod:`aoi_des.model.aoi` and :mod:`aoi_des.model.aoi_periodic`.
+"""Argument checks and helpers shared by :mod:`aoi_des.model.aoi` and `.aoi_periodic`.
 
 Slots (generation, delivery, horizon, period, delay) must be integer-valued;
 integer-valued floats are accepted. Every check raises
@@ -174,6 +174,18 @@ def expectation_args(generation: ArrayLike, delivery: ArrayLike, probability: Ar
                            real_scalar("initial_age", initial_age, minimum=0.0))
 
 
+def n_delivered(delivery: IntArray, horizon: int) -> int:
+    """Number of leading updates delivered within the horizon (delivery sorted)."""
+    return int(np.searchsorted(delivery, horizon, side="right"))
+
+
 def baseline_total(horizon: int, initial_age: float) -> float:
     """``sum_{t=1}^{T} (t + a0)``: the total AoI with no successful update [slots]."""
     return horizon * (horizon + 1) / 2 + initial_age * horizon
+
+
+def age_path(held: np.ndarray, delivery: IntArray, horizon: int) -> np.ndarray:
+    """``A(t) = t - held[j]`` for t = 1..T, ``held[j]`` the ``G`` after the first j deliveries."""
+    t = np.arange(1, horizon + 1, dtype=held.dtype)
+    # searchsorted counts the deliveries at or before t (a delivery at t counts in A(t)).
+    return t - held[np.searchsorted(delivery, t, side="right")]

@@ -47,13 +47,11 @@ decrease of the age) caused by delivery ``i``; this is the paper's "AoI gain"
 view of Section III.
 
 Ages are in slots; a total AoI (a sum of ages over slots) is also quoted in
-slots, as in [1]. Slots (generation, delivery, horizon, period, delay) must be
-integer-valued; integer-valued floats are accepted. Every function raises
-:class:`~aoi_des.errors.ArgumentError` (a ``ValueError``) naming the offending
-argument, its value and the reason on bad input.
-
-The closed forms of periodic updates, against which these functions are
-tested, are in :mod:`aoi_des.model.aoi_periodic`.
+slots, as in [1]. Slots (generation, delivery, horizon) must be integer-valued;
+integer-valued floats are accepted. Bad input raises
+:class:`~aoi_des.errors.ArgumentError` (a ``ValueError``) naming the argument,
+its value and the reason. :mod:`aoi_des.model.aoi_periodic` holds the closed
+forms of periodic updates that the tests check these functions against.
 
 References
 ----------
@@ -73,10 +71,12 @@ from aoi_des.errors import ArgumentError
 from aoi_des.model._aoi_args import (
     FloatArray,
     IntArray,
+    age_path,
     baseline_total,
     expectation_args,
     int_array,
     int_scalar,
+    n_delivered,
     probability_array,
     sample_args,
 )
@@ -94,11 +94,6 @@ __all__ = [
     "total_aoi_sample_path",
     "total_aoi_sample_paths",
 ]
-
-
-def _n_delivered(delivery: IntArray, horizon: int) -> int:
-    """Number of leading updates delivered within the horizon (delivery sorted)."""
-    return int(np.searchsorted(delivery, horizon, side="right"))
 
 
 # --------------------------------------------------------------------------- #
@@ -143,7 +138,7 @@ def total_aoi_sample_path(
     g, d, s, T, a0 = sample_args(generation, delivery, success, horizon, initial_age)
     G = -a0
     total = T * (T + 1) // 2 + a0 * T
-    k = _n_delivered(d, T)
+    k = n_delivered(d, T)
     for gi, di, si in zip(g[:k].tolist(), d[:k].tolist(), s[:k].tolist(), strict=True):
         if si:
             total -= (gi - G) * (T - di + 1)
@@ -162,14 +157,10 @@ def total_aoi_sample_paths(
 
     Parameters
     ----------
-    generation, delivery : array_like of int, shape (n,)
-        As in :func:`total_aoi_sample_path` [slot].
+    generation, delivery, horizon, initial_age
+        As in :func:`total_aoi_sample_path`.
     success_matrix : array_like of bool, shape (R, n)
         ``success_matrix[r, i]``: whether update ``i`` succeeded in replication ``r``.
-    horizon : int
-        ``T`` [slots], ``>= 0``.
-    initial_age : int, optional
-        ``A(0) = a0`` [slots], ``>= 0``.
 
     Returns
     -------
@@ -187,7 +178,7 @@ def total_aoi_sample_paths(
     G = np.full(n_rep, -a0, dtype=np.int64)
     total = np.full(n_rep, T * (T + 1) // 2 + a0 * T, dtype=np.int64)
     # Loop over updates (few), vectorised over replications (many).
-    for i in range(_n_delivered(d, T)):
+    for i in range(n_delivered(d, T)):
         si = s[:, i]
         gi = np.int64(g[i])
         total -= np.where(si, (gi - G) * np.int64(T - d[i] + 1), 0)
@@ -210,12 +201,10 @@ def peak_aoi_sample_path(
 
     Parameters
     ----------
-    generation, delivery, success : array_like, shape (n,)
+    generation, delivery, success, initial_age
         As in :func:`total_aoi_sample_path`.
     horizon : int
         ``T`` [slots], ``>= 1`` (the maximum over no slot is undefined).
-    initial_age : int, optional
-        ``A(0) = a0`` [slots], ``>= 0``.
 
     Returns
     -------
@@ -230,7 +219,7 @@ def peak_aoi_sample_path(
                                  min_horizon=1)
     G = -a0
     peak: int | None = None
-    k = _n_delivered(d, T)
+    k = n_delivered(d, T)
     for gi, di, si in zip(g[:k].tolist(), d[:k].tolist(), s[:k].tolist(), strict=True):
         if si:
             # A(d_i - 1) = d_i - 1 - G; with two deliveries in one slot the second
@@ -274,12 +263,8 @@ def aoi_path_sample(
 
     Parameters
     ----------
-    generation, delivery, success : array_like, shape (n,)
+    generation, delivery, success, horizon, initial_age
         As in :func:`total_aoi_sample_path`.
-    horizon : int
-        ``T`` [slots], ``>= 0``.
-    initial_age : int, optional
-        ``A(0) = a0`` [slots], ``>= 0``.
 
     Returns
     -------
@@ -295,10 +280,7 @@ def aoi_path_sample(
     g_after[0] = -a0
     for i in range(g.size):
         g_after[i + 1] = g[i] if s[i] else g_after[i]
-    t = np.arange(1, T + 1, dtype=np.int64)
-    # Element j of g_after is G after the first j deliveries; searchsorted counts
-    # the deliveries at or before t (a delivery at t counts in A(t)).
-    return t - g_after[np.searchsorted(d, t, side="right")]
+    return age_path(g_after, d, T)
 
 
 def aoi_path_expected(
@@ -312,14 +294,8 @@ def aoi_path_expected(
 
     Parameters
     ----------
-    generation, delivery : array_like of int, shape (n,)
-        As in :func:`total_aoi_sample_path` [slot].
-    probability : array_like of float, shape (n,)
-        Success probability ``P_i`` of each update, in [0, 1].
-    horizon : int
-        ``T`` [slots], ``>= 0``.
-    initial_age : float, optional
-        ``A(0) = a0`` [slots], ``>= 0``.
+    generation, delivery, probability, horizon, initial_age
+        As in :func:`expected_total_aoi_exact`.
 
     Returns
     -------
@@ -335,8 +311,7 @@ def aoi_path_expected(
     eg[0] = -a0
     for i in range(g.size):
         eg[i + 1] = p[i] * g[i] + (1.0 - p[i]) * eg[i]
-    t = np.arange(1, T + 1, dtype=np.float64)
-    return t - eg[np.searchsorted(d, t, side="right")]
+    return age_path(eg, d, T)
 
 
 # --------------------------------------------------------------------------- #
@@ -386,7 +361,7 @@ def expected_total_aoi_exact(
     g, d, p, T, a0 = expectation_args(generation, delivery, probability, horizon, initial_age)
     eg = -a0
     total = baseline_total(T, a0)
-    for i in range(_n_delivered(d, T)):
+    for i in range(n_delivered(d, T)):
         total -= p[i] * (g[i] - eg) * (T - d[i] + 1)
         eg = p[i] * g[i] + (1.0 - p[i]) * eg
     return float(total)
@@ -420,14 +395,8 @@ def expected_total_aoi_approx(
 
     Parameters
     ----------
-    generation, delivery : array_like of int, shape (n,)
-        As in :func:`total_aoi_sample_path` [slot].
-    probability : array_like of float, shape (n,)
-        Success probability ``P_i`` of each update, in [0, 1].
-    horizon : int
-        ``T`` [slots], ``>= 0``.
-    initial_age : float, optional
-        ``A(0) = a0`` [slots], ``>= 0``.
+    generation, delivery, probability, horizon, initial_age
+        As in :func:`expected_total_aoi_exact`.
 
     Returns
     -------
@@ -439,7 +408,7 @@ def expected_total_aoi_approx(
     .. [1] Zhang et al., eq. (12), the AoI gain ``G_n^i(t)`` and eq. (13).
     """
     g, d, p, T, a0 = expectation_args(generation, delivery, probability, horizon, initial_age)
-    k = _n_delivered(d, T)
+    k = n_delivered(d, T)
     g_prev = np.concatenate(([-a0], g[: max(k - 1, 0)].astype(np.float64)))[:k]
     gains = p[:k] * (g[:k] - g_prev) * (T - d[:k] + 1)
     return float(baseline_total(T, a0) - np.sum(gains))
@@ -508,16 +477,10 @@ def expected_aoi_reduction(
 
     Parameters
     ----------
-    generation : array_like of int
-        ``g_i`` [slot].
+    generation, probability, delivery, horizon
+        As in :func:`aoi_gain`.
     expected_previous_generation : array_like of float
         ``E[G_{i-1}]`` [slot], ``<= g_i``.
-    probability : array_like of float
-        ``P_i`` in [0, 1].
-    delivery : array_like of int
-        ``d_i`` [slot], ``>= g_i``.
-    horizon : int
-        ``T`` [slots], ``>= 0``.
 
     Returns
     -------

@@ -31,6 +31,11 @@ __all__ = ["periodic_expected_total_aoi", "periodic_long_run_average_aoi"]
 _SMALL_PROBABILITY = 1e-4
 
 
+def _periodic_args(period: int, delay: int, probability: float) -> tuple[int, int, float]:
+    return (int_scalar("period", period, minimum=1), int_scalar("delay", delay, minimum=0),
+            real_scalar("probability", probability, minimum=0.0, maximum=1.0))
+
+
 def periodic_expected_total_aoi(
     period: int,
     delay: int,
@@ -93,9 +98,7 @@ def periodic_expected_total_aoi(
     ----------
     .. [1] Zhang et al., eq. (10).
     """
-    D = int_scalar("period", period, minimum=1)
-    dl = int_scalar("delay", delay, minimum=0)
-    P = real_scalar("probability", probability, minimum=0.0, maximum=1.0)
+    D, dl, P = _periodic_args(period, delay, probability)
     K = int_scalar("n_updates", n_updates, minimum=0)
     T = K * D + dl if horizon is None else int_scalar("horizon", horizon, minimum=0)
     a0 = real_scalar("initial_age", initial_age, minimum=0.0)
@@ -135,12 +138,8 @@ def periodic_long_run_average_aoi(period: int, delay: int, probability: float) -
 
     Parameters
     ----------
-    period : int
-        ``D`` [slots], ``>= 1``.
-    delay : int
-        ``d`` [slots], ``>= 0``.
-    probability : float
-        ``P`` in [0, 1].
+    period, delay, probability
+        As in :func:`periodic_expected_total_aoi`.
 
     Returns
     -------
@@ -151,9 +150,7 @@ def periodic_long_run_average_aoi(period: int, delay: int, probability: float) -
     ----------
     .. [1] Zhang et al., eq. (10).
     """
-    D = int_scalar("period", period, minimum=1)
-    dl = int_scalar("delay", delay, minimum=0)
-    P = real_scalar("probability", probability, minimum=0.0, maximum=1.0)
+    D, dl, P = _periodic_args(period, delay, probability)
     if P == 0.0:
         return math.inf
     return dl + D / P - (D + 1) / 2

@@ -280,19 +280,8 @@ class AlHouraniChannel(PlaneChannel):
                                height_m: ArrayLike = 0.0) -> FloatArray:
         """Mean pathloss ``PL_a = Pr_L PL_L + (1 - Pr_L) PL_N`` [dB] (eq. (5) of [1]).
 
-        Parameters
-        ----------
-        horizontal_m : array_like
-            Horizontal distance ``d_2D`` from the antenna [m].
-        offset_m : array_like
-            Height offset ``z - H`` above the antenna [m].
-        height_m : array_like, optional
-            UAV height [m]; unused by this model.
-
-        Returns
-        -------
-        numpy.ndarray
-            Mean pathloss [dB], broadcast shape of the inputs.
+        Arguments as in :meth:`PlaneChannel.mean_pathloss_plane_db`; the
+        height is unused.
         """
         fspl = self._fspl_plane_db(horizontal_m, offset_m)
         p = self.los_probability_plane(horizontal_m, offset_m)

@@ -179,10 +179,8 @@ def horizontal_distance_m(uav_m: ArrayLike, bs_m: ArrayLike) -> Any:
 
     Parameters
     ----------
-    uav_m : array_like, shape (..., 3)
-        UAV positions [m].
-    bs_m : array_like, shape (..., 3)
-        BS antenna position(s) [m].
+    uav_m, bs_m
+        As in :func:`distance_m`.
 
     Returns
     -------
@@ -213,10 +211,8 @@ def elevation_deg(uav_m: ArrayLike, bs_m: ArrayLike) -> Any:
 
     Parameters
     ----------
-    uav_m : array_like, shape (..., 3)
-        UAV positions [m].
-    bs_m : array_like, shape (..., 3)
-        BS antenna position(s) [m].
+    uav_m, bs_m
+        As in :func:`distance_m`.
 
     Returns
     -------
@@ -297,7 +293,23 @@ class PlaneChannel:
 
     def mean_pathloss_plane_db(self, horizontal_m: ArrayLike, offset_m: ArrayLike,
                                height_m: ArrayLike) -> FloatArray:
-        """Mean pathloss [dB] (eq. (5) of [1]) on the plane through the antenna."""
+        """Mean pathloss ``P_LoS PL_LoS + (1 - P_LoS) PL_NLoS`` [dB] (eq. (5) of [1]).
+
+        Parameters
+        ----------
+        horizontal_m : array_like
+            Horizontal distance ``d_2D`` from the antenna [m].
+        offset_m : array_like
+            Height offset ``z - H`` above the antenna [m].
+        height_m : array_like
+            UAV height ``h_UT`` [m] (unused by models that depend on the
+            position relative to the antenna only).
+
+        Returns
+        -------
+        numpy.ndarray
+            Mean pathloss [dB], broadcast shape of the inputs.
+        """
         raise NotImplementedError
 
     def los_probability(self, uav_m: ArrayLike, bs_m: ArrayLike) -> Any:

@@ -301,19 +301,7 @@ class Tr36777Channel(PlaneChannel):
                                height_m: ArrayLike) -> FloatArray:
         """Mean pathloss ``P_LoS PL_LoS + (1 - P_LoS) PL_NLoS`` [dB] (eq. (5) of [2]).
 
-        Parameters
-        ----------
-        horizontal_m : array_like
-            Horizontal distance ``d_2D`` from the antenna [m].
-        offset_m : array_like
-            Height offset ``z - H`` above the antenna [m].
-        height_m : array_like
-            UAV height ``h_UT`` [m].
-
-        Returns
-        -------
-        numpy.ndarray
-            Mean pathloss [dB], broadcast shape of the inputs.
+        Arguments as in :meth:`~aoi_des.model.channel_base.PlaneChannel.mean_pathloss_plane_db`.
         """
         k = self._k
         fc = self.carrier_hz / 1e9

@@ -3,17 +3,14 @@
 A cycle of task n starts at instant ``t`` [slot] at position ``x0`` [m]:
 
 1. **sensing flight** of ``k = T_s^f`` slots straight toward the target at
-   ``v_max``, clipped to the envelope
-   (:func:`aoi_des.model.geometry.sensing_flight`);
+   ``v_max``, clipped to the envelope (:func:`aoi_des.model.geometry.sensing_flight`);
 2. ``omega`` **sensing attempts** of ``t0`` slots while hovering;
-   ``P = 1 - (1 - exp(-xi d_s))**omega`` (eqs. (2)-(3)) must reach ``p_th``
-   (eq. (4));
-3. **transmission**: the rate-gradient flight of
-   :mod:`aoi_des.planning.transmission`, which sends ``omega`` times the
-   data per attempt (eq. (9)) in the slots whose SNR reaches ``gamma_th``
-   (eq. (8)).
+   ``P = 1 - (1 - exp(-xi d_s))**omega`` (eqs. (2)-(3)) must reach ``p_th`` (eq. (4));
+3. **transmission**: the rate-gradient flight of :mod:`aoi_des.planning.transmission`,
+   which sends ``omega`` times the data per attempt (eq. (9)) in the slots whose
+   SNR reaches ``gamma_th`` (eq. (8)).
 
-The objective is the average AoI gain of Subproblem 1 (eq. (13))::
+The objective is the average AoI gain of Subproblem 1 (eq. (13), :func:`average_gain`)::
 
     G_avg = P * (g - g_prev) * (T - d + 1) / (d - t)      [slots]
 
@@ -31,37 +28,21 @@ its definition of the AoI gain ``G_n^i`` uses the age drop
 every later slot, so aoi-des uses the definition in every method.
 
 Three methods search the designs (flight slots ``k``, attempts ``omega``):
-
-* :func:`optimize_cycle_paper` -- the paper's iteration (Section IV-D). For
-  fixed ``T_t`` and each sensing time ``T_s``, the flight time comes from
-  the transcendental equation (17)::
-
-      m ln m - (1 - m) ln(1 - m) = (1 - m)(d xi - T_s xi v_max),
-      m = 1 - exp(-xi (d - v_max T_s^f)),
-
-  solved with scipy's element-wise bracketing root finder for all ``T_s``
-  at once (:func:`optimal_flight_time`); ``T_s`` is enumerated (O(T)); the
-  transmission is recomputed from the new sensing position; repeat until
-  ``G_avg`` changes by less than the tolerance (Proposition 1).
-* :func:`optimize_cycle_threshold` -- aoi-des's fast search: for each
-  number of attempts, the shortest flight after which they meet ``p_th``.
-* :func:`optimize_cycle_brute_force` -- every (flight slots, attempts) pair
-  on the slot grid with the exact transmission phase.
+:func:`optimize_cycle_paper` (the paper's iteration, with the flight time of
+the transcendental equation (17), :func:`~aoi_des.model.sensing.optimal_flight_time`),
+:func:`optimize_cycle_threshold` (aoi-des's fast search) and
+:func:`optimize_cycle_brute_force` (every design on the slot grid).
+:func:`optimize_cycle` runs the chosen one and :func:`build_cycle` turns its
+design into a :class:`~aoi_des.planning.schedule.Cycle` with the trajectory.
+Each takes an optional ``cache`` (:class:`~aoi_des.planning.transmission.TransmissionCache`)
+for the transmission flights it asks for (a fresh one when not given).
 
 Where the paper's method and the brute force differ: the equation assumes
 the distance shrinks linearly, ``d - v_max T_s^f``, which holds while the
 straight line toward the target is above ``h_min``; after the knee the UAV
-flies horizontally and the distance shrinks more slowly, down to ``h_min``
-above the target, where the linear model would still promise a distance of
-zero. And the sensing step holds ``T_t`` fixed although every extra attempt
-adds one attempt's data to the upload. Both are measured in
-``analysis/cycle_methods.py``.
-
-:func:`optimize_cycle` runs the chosen method and :func:`build_cycle` turns
-its design into a :class:`~aoi_des.planning.schedule.Cycle` with the full
-trajectory. Every function takes an optional
-:class:`~aoi_des.planning.transmission.TransmissionCache` (``cache``) shared
-by the transmission flights it asks for; without one it uses a fresh cache.
+flies horizontally and the distance shrinks more slowly. And the sensing
+step holds ``T_t`` fixed although every extra attempt adds one attempt's
+data to the upload. Both are measured in ``analysis/cycle_methods.py``.
 
 References
 ----------
@@ -75,20 +56,21 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize.elementwise import find_root
 
 from aoi_des.config.link import snr_db_at
 from aoi_des.config.sections import CYCLE_METHODS
 from aoi_des.errors import ArgumentError, InfeasibleError, choice_error
 from aoi_des.model import geometry as geo
 from aoi_des.model.sensing import (
+    P_ROUNDS_TO_ONE,
     attempt_success_probability,
     attempts_needed,
+    optimal_flight_time,
     update_success_probability,
 )
 from aoi_des.planning.schedule import Cycle
@@ -99,13 +81,6 @@ if TYPE_CHECKING:
 
 FloatArray = NDArray[np.float64]
 
-#: Attempts beyond which ``P`` rounds to 1: ``(1 - p)**w <= 1e-17`` [-].
-_P_ROUNDS_TO_ONE = 1e-17
-
-
-# ---------------------------------------------------------------------------
-# Designs and their figures
-# ---------------------------------------------------------------------------
 @dataclass(frozen=True)
 class CycleDesign:
     """A design of one cycle and its figures.
@@ -182,6 +157,11 @@ def average_gain(
     return np.where((d <= horizon) & np.isfinite(D) & (D > 0), val, -np.inf)
 
 
+def _envelope(sc: Scenario) -> tuple[float, float, FloatArray, float]:
+    """``(h_min, h_max, antenna, min separation)``: the limits of every sensing flight."""
+    return (sc.uav.min_height_m, sc.uav.max_height_m, sc.bs_position_m, sc.bs.min_separation_m)
+
+
 @dataclass(frozen=True)
 class _SensingFlight:
     """The longest useful sensing flight of one cycle, and the exact figures of its designs.
@@ -203,10 +183,8 @@ class _SensingFlight:
     def of(cls, scenario: Scenario, task: int, start_m: FloatArray, start_slot: int,
            previous_generation: float, cache: TransmissionCache | None) -> _SensingFlight:
         target = scenario.task_positions_m[task]
-        sep = (scenario.bs_position_m, scenario.bs.min_separation_m)
-        envelope = (scenario.uav.min_height_m, scenario.uav.max_height_m)
-        kmax = geo.max_useful_flight_slots(start_m, target, scenario.step_m, *envelope, *sep)
-        pos = geo.sensing_flight(start_m, target, kmax, scenario.step_m, *envelope, *sep)
+        kmax = geo.max_useful_flight_slots(start_m, target, scenario.step_m, *_envelope(scenario))
+        pos = geo.sensing_flight(start_m, target, kmax, scenario.step_m, *_envelope(scenario))
         return cls(scenario, pos, geo.distance_m(pos, target), kmax, start_slot,
                    previous_generation, cache if cache is not None else TransmissionCache())
 
@@ -235,9 +213,6 @@ class _SensingFlight:
         return CycleDesign(k, w, tt, P, G, iterations)
 
 
-# ---------------------------------------------------------------------------
-# Brute force
-# ---------------------------------------------------------------------------
 def optimize_cycle_brute_force(
     scenario: Scenario, task: int, start_m: FloatArray, start_slot: int,
     previous_generation: float, max_attempts: int | None = None, *,
@@ -255,16 +230,8 @@ def optimize_cycle_brute_force(
 
     Parameters
     ----------
-    scenario : Scenario
-    task : int
-        0-based task index.
-    start_m : ndarray, shape (3,)
-        UAV position at the start of the cycle [m].
-    start_slot : int
-        Instant the cycle starts [slot].
-    previous_generation : float
-        Generation instant of the task's previous update (or its
-        expectation) [slot].
+    scenario, task, start_m, start_slot, previous_generation
+        As in :func:`optimize_cycle`.
     max_attempts : int, optional
         Cap on the attempts searched.
     cache : TransmissionCache, optional
@@ -288,7 +255,7 @@ def optimize_cycle_brute_force(
     # Most attempts that fit before T after a flight of k slots.
     fit = (T - start_slot - ks) // t0
     with np.errstate(divide="ignore"):
-        wcap_f = np.ceil(np.log(_P_ROUNDS_TO_ONE) / np.log1p(-np.minimum(p, 1 - 1e-300)))
+        wcap_f = np.ceil(np.log(P_ROUNDS_TO_ONE) / np.log1p(-np.minimum(p, 1 - 1e-300)))
     wcap_f = np.minimum(np.nan_to_num(wcap_f, posinf=np.inf), fit)
     if max_attempts is not None:
         wcap_f = np.minimum(wcap_f, max_attempts)
@@ -317,97 +284,6 @@ def optimize_cycle_brute_force(
             if np.isfinite(G[i]) and (best is None or G[i] > best.average_gain):
                 best = CycleDesign(int(k), int(w[i]), float(tt[i]), float(P[i]), float(G[i]))
     return best
-
-
-# ---------------------------------------------------------------------------
-# The paper's iteration
-# ---------------------------------------------------------------------------
-def _flight_time_equation(x: FloatArray, Ts: FloatArray, d0: float, xi: float, v: float
-                          ) -> FloatArray:
-    # m ln m - (1-m) ln(1-m) - (1-m)(d xi - Ts xi v) with m = 1 - exp(-xi (d - v x));
-    # x [slots], v [m/slot]. Its root is the stationary point of the update's
-    # success probability in the flight time, for a fixed sensing time Ts.
-    one_minus_m = np.exp(-xi * (d0 - v * x))
-    m = -np.expm1(-xi * (d0 - v * x))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        mlm = np.where(m > 0, m * np.log(m), 0.0)
-    return mlm - one_minus_m * np.log(one_minus_m) - one_minus_m * (d0 * xi - Ts * xi * v)
-
-
-def optimal_flight_time(sensing_slots: FloatArray, distance_m: float, xi_per_m: float,
-                        step_m: float) -> FloatArray:
-    """Optimal sensing-flight time ``T_s^f`` [slots] for each sensing time ``T_s``.
-
-    Solves the paper's transcendental equation (17) element-wise with
-    :func:`scipy.optimize.elementwise.find_root`, under the paper's
-    linear-distance model ``d(x) = d - v_max x`` (valid for ``x < d / v``).
-
-    Parameters
-    ----------
-    sensing_slots : ndarray
-        Sensing times ``T_s`` [slots].
-    distance_m : float
-        UAV-target distance ``d_n^i(t)`` at the start of the cycle [m].
-    xi_per_m : float
-        Sensing parameter ``xi`` [1/m].
-    step_m : float
-        Distance flown per slot, ``v_max slot_s`` [m/slot].
-
-    Returns
-    -------
-    ndarray
-        ``T_s^f`` [slots] (real-valued), shape of ``sensing_slots``. Where
-        the equation has no root in ``(0, min(T_s, d / v))`` the optimum is
-        at a bound: 0 when flying never helps, and ``min(T_s, d / v)``
-        (arrive at the target) when it always does.
-
-    Notes
-    -----
-    ``F > 0`` (the left minus the right side of eq. (17)) means a longer
-    flight still raises ``P`` (``F = -q dphi/dx`` with
-    ``phi = (T_s - x) ln q`` the log of the failure probability), so the
-    local maxima of ``P`` are the + to - sign changes of ``F``, and the bound
-    when ``F > 0`` there. ``F`` can change sign twice (a maximum, then a
-    minimum before ``P`` rises again toward the target), so the sign changes
-    are located on a grid of 65 points, the first + to - change refined by
-    the root finder, and the better of it and the bound kept.
-
-    References
-    ----------
-    Section IV-B1 of [1], eq. (17).
-    """
-    Ts = np.asarray(sensing_slots, dtype=float)
-    d0, xi, v = float(distance_m), float(xi_per_m), float(step_m)
-    if xi == 0 or d0 == 0:
-        return np.zeros_like(Ts)
-    hi = np.minimum(Ts, d0 / v * (1 - 1e-12))
-    G = 65
-    grid = hi[:, None] * np.linspace(0.0, 1.0, G)[None, :]
-    F = _flight_time_equation(grid, Ts[:, None], d0, xi, v)
-    down = (F[:, :-1] > 0) & (F[:, 1:] <= 0)
-    has = down.any(axis=1)
-    out = np.where(F[:, 0] <= 0, 0.0, hi)
-    if not has.any():
-        return out
-    i = np.argmax(down[has], axis=1)
-    rows = np.flatnonzero(has)
-    a_, b_ = grid[rows, i], grid[rows, i + 1]
-    exact = F[rows, i + 1] == 0
-    root = np.where(exact, b_, 0.0)
-    need = ~exact
-    if need.any():
-        res = find_root(_flight_time_equation, (a_[need], b_[need]),
-                        args=(Ts[rows][need], d0, xi, v))
-        root[need] = res.x
-
-    def log_fail(x: FloatArray, ts: FloatArray) -> FloatArray:
-        with np.errstate(divide="ignore"):
-            return (ts - x) * np.log(-np.expm1(-xi * (d0 - v * x)))
-
-    ts = Ts[rows]
-    use_root = ~(F[rows, -1] > 0) | (log_fail(root, ts) <= log_fail(hi[rows], ts))
-    out[rows] = np.where(use_root, root, hi[rows])
-    return out
 
 
 def _paper_initial_design(f: _SensingFlight) -> CycleDesign | None:
@@ -441,7 +317,7 @@ def _paper_sensing_step(f: _SensingFlight, transmission_slots: float) -> tuple[i
     # Sensing times worth enumerating: up to the remaining horizon, and no
     # more attempts than make P round to 1 at the closest point.
     p_best = float(attempt_success_probability(dist[kmax], xi))
-    wcap_close = math.ceil(math.log(_P_ROUNDS_TO_ONE) / math.log1p(-min(p_best, 1 - 1e-16))) \
+    wcap_close = math.ceil(math.log(P_ROUNDS_TO_ONE) / math.log1p(-min(p_best, 1 - 1e-16))) \
         if p_best < 1 else 1
     w_far = int(attempts_needed(dist[0], xi, p_th))
     ts_max = int(min(T - f.start_slot - Tt, kmax + max(wcap_close, w_far) * t0 + t0))
@@ -456,14 +332,11 @@ def _paper_sensing_step(f: _SensingFlight, transmission_slots: float) -> tuple[i
         P = update_success_probability(dist[k], xi, w)
         G = average_gain(P, k + w * t0, k + w * t0 + Tt, f.start_slot, f.previous_generation, T)
         cands.append((np.where(P >= p_th, G, -np.inf), k, w))
-    G = np.maximum(cands[0][0], cands[1][0])
-    pick = cands[1][0] > cands[0][0]
-    i = int(np.argmax(G))
-    if not np.isfinite(G[i]):
+    (G0, k0, w0), (G1, k1, w1) = cands
+    i = int(np.argmax(np.maximum(G0, G1)))
+    if not np.isfinite(max(G0[i], G1[i])):
         return None
-    k_i = cands[1][1][i] if pick[i] else cands[0][1][i]
-    w_i = cands[1][2][i] if pick[i] else cands[0][2][i]
-    return int(k_i), int(w_i)
+    return (int(k1[i]), int(w1[i])) if G1[i] > G0[i] else (int(k0[i]), int(w0[i]))
 
 
 def optimize_cycle_paper(
@@ -490,7 +363,7 @@ def optimize_cycle_paper(
     Parameters
     ----------
     scenario, task, start_m, start_slot, previous_generation
-        As in :func:`optimize_cycle_brute_force`.
+        As in :func:`optimize_cycle`.
     cache : TransmissionCache, optional
         Shared by the transmission flights of the iterations.
 
@@ -518,20 +391,14 @@ def optimize_cycle_paper(
         if new.average_gain > best.average_gain:
             best = new
         if new.average_gain < current.average_gain:
-            best = CycleDesign(best.flight_slots, best.attempts, best.transmission_slots,
-                               best.success_probability, best.average_gain, it)
+            best = replace(best, iterations=it)
             break
         current = new
         if change <= scenario.planner.tolerance * max(abs(current.average_gain), 1e-300):
             break
-    return CycleDesign(best.flight_slots, best.attempts, best.transmission_slots,
-                       best.success_probability, best.average_gain,
-                       max(best.iterations, it))
+    return replace(best, iterations=max(best.iterations, it))
 
 
-# ---------------------------------------------------------------------------
-# Threshold search
-# ---------------------------------------------------------------------------
 def optimize_cycle_threshold(
     scenario: Scenario, task: int, start_m: FloatArray, start_slot: int,
     previous_generation: float, patience: int = 3, *, cache: TransmissionCache | None = None,
@@ -552,7 +419,7 @@ def optimize_cycle_threshold(
     Parameters
     ----------
     scenario, task, start_m, start_slot, previous_generation
-        As in :func:`optimize_cycle_brute_force`.
+        As in :func:`optimize_cycle`.
     patience : int
         Attempts counts tried without improvement before stopping.
     cache : TransmissionCache, optional
@@ -582,9 +449,6 @@ def optimize_cycle_threshold(
         w += 1
 
 
-# ---------------------------------------------------------------------------
-# The cycle
-# ---------------------------------------------------------------------------
 def build_cycle(
     scenario: Scenario, task: int, start_m: FloatArray, start_slot: int, design: CycleDesign,
     *, cache: TransmissionCache | None = None,
@@ -618,8 +482,7 @@ def build_cycle(
     t0 = sc.sensing.attempt_slots
     k, w = design.flight_slots, design.attempts
     target = sc.task_positions_m[task]
-    flight = geo.sensing_flight(start_m, target, k, sc.step_m, sc.uav.min_height_m,
-                                sc.uav.max_height_m, sc.bs_position_m, sc.bs.min_separation_m)
+    flight = geo.sensing_flight(start_m, target, k, sc.step_m, *_envelope(sc))
     sense_pos = flight[-1]
     need = w * sc.sensing.data_per_attempt_bits
     g = start_slot + k + w * t0
@@ -662,16 +525,12 @@ def build_cycle(
     )
 
 
-_Optimizer = Callable[..., CycleDesign | None]
-
-OPTIMIZERS: dict[str, _Optimizer] = {
+OPTIMIZERS: dict[str, Callable[..., CycleDesign | None]] = {
     "paper": optimize_cycle_paper,
     "threshold": optimize_cycle_threshold,
     "brute-force": optimize_cycle_brute_force,
 }
-"""The one-cycle optimizers by ``planner.cycle_method`` name."""
-
-assert tuple(OPTIMIZERS) == CYCLE_METHODS  # the scenario file lists the same names
+"""The one-cycle optimizers by name: the values of ``planner.cycle_method``."""
 
 
 def check_cycle_method(method: str) -> None:

@@ -293,7 +293,9 @@ def transmission_profile_scalar(
     The algorithm of :func:`transmission_profile`, slot by slot through the
     ``_scalar`` twins of the link (:func:`aoi_des.config.link.plane_snr_db_scalar`):
     a slot costs a few microseconds instead of the tens that numpy's
-    per-call overhead costs on arrays of one element.
+    per-call overhead costs on arrays of one element. The slot loop is one
+    body on purpose: helpers would add Python calls to every slot of every
+    flight the planner asks for.
     """
     bx, by, zb = (float(c) for c in scenario.bs.position_m)
     rx, ry = float(start_m[0]) - bx, float(start_m[1]) - by
