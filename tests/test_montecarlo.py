@@ -7,7 +7,7 @@ Kinds:
   scenario and on small scenarios with p_th from 0.5 to 0.9999, plus the
   error of the paper's P ~ 1 approximation as p_th decreases;
 * agreement with closed-form theory: periodic updates
-  (``aoi.periodic_expected_total_aoi`` and the long-run average);
+  (``aoi_periodic.periodic_expected_total_aoi`` and the long-run average);
 * calibration of the 95 % intervals over many seeds (slow);
 * reproducibility: seeding by index, identical results for any n_jobs and
   chunk size, bit-exact stream emulation;
@@ -33,7 +33,7 @@ import pytest
 from scipy import stats
 
 import aoi_des
-from aoi_des.model import aoi
+from aoi_des.model import aoi, aoi_periodic
 from aoi_des.errors import AoiDesError
 from aoi_des.config.scenario import scenario_from_dict
 from aoi_des.engines.chunk import ChunkResult, simulate_chunk
@@ -230,7 +230,7 @@ def test_periodic_updates_match_closed_form(engine: str, n: int) -> None:
     D, d, attempts, p, K = 12, 3, 2, 0.4, 50
     P = 1 - (1 - p) ** attempts
     plan = periodic_plan(D, d, attempts, p, K)
-    expected = aoi.periodic_expected_total_aoi(D, d, P, K)
+    expected = aoi_periodic.periodic_expected_total_aoi(D, d, P, K)
     res = simulate(plan.scenario, "periodic", plans={"periodic": plan}, replications=n,
                    seed=31, engine=engine, n_jobs=1)
     row = res.summary.iloc[0]
@@ -244,14 +244,14 @@ def test_periodic_long_run_average() -> None:
     P = 1 - (1 - p) ** attempts
     plan = periodic_plan(D, d, attempts, p, K)
     T = plan.scenario.horizon_slots
-    long_run = aoi.periodic_long_run_average_aoi(D, d, P)
+    long_run = aoi_periodic.periodic_long_run_average_aoi(D, d, P)
     assert long_run == pytest.approx(d + D / P - (D + 1) / 2)
     n = 10_000
     res = simulate_chunk(plan, 41, 0, n)
     avg = estimate(res.total_aoi / T)
     # The finite-horizon mean differs from the limit by O(1/K) (start-up from
     # A(0) = 0 and the last partial period): bounded here from the closed form.
-    bias = aoi.periodic_expected_total_aoi(D, d, P, K) / T - long_run
+    bias = aoi_periodic.periodic_expected_total_aoi(D, d, P, K) / T - long_run
     assert abs(bias) < 0.01 * long_run
     assert abs(avg.mean - long_run) <= z999(n) * avg.se + abs(bias)
 
@@ -461,7 +461,7 @@ def test_bad_chunk_arguments() -> None:
 def test_confidence_intervals_are_calibrated() -> None:
     D, d, attempts, p, K = 12, 3, 1, 0.6, 20
     plan = periodic_plan(D, d, attempts, p, K)
-    expected = aoi.periodic_expected_total_aoi(D, d, 1 - (1 - p) ** attempts, K)
+    expected = aoi_periodic.periodic_expected_total_aoi(D, d, 1 - (1 - p) ** attempts, K)
     seeds, n = 1000, 200
     covered = 0
     for seed in range(seeds):

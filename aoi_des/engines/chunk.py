@@ -27,9 +27,9 @@ from numpy.typing import NDArray
 from aoi_des.engines import des
 from aoi_des.engines.des import LINK_MODELS, Trace
 from aoi_des.engines.streams import replication_streams, sensing_uniforms
-from aoi_des.engines.vectorized import CompiledPlan, check_plan, compile_plan, simulate_uniforms
+from aoi_des.engines.vectorized import CompiledPlan, compile_plan, simulate_uniforms
 from aoi_des.errors import SimulationError, choice_error
-from aoi_des.planning.schedule import Plan
+from aoi_des.planning.schedule import Plan, check_plan
 
 __all__ = ["ENGINES", "ChunkResult", "check_integer", "check_link", "payload", "resolve_engine",
            "run_chunk", "simulate_chunk"]

@@ -66,14 +66,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from aoi_des.config.scenario import Scenario
-from aoi_des.config.schema import (
-    bundled_dir,
-    bundled_documents,
-    read_toml,
-    resolve_source,
-    scenario_from_dict,
-)
+from aoi_des.config.scenario import Scenario, scenario_from_dict
+from aoi_des.config.schema import bundled_dir, bundled_documents, read_toml, resolve_source
 from aoi_des.engines.chunk import ENGINES, resolve_engine
 from aoi_des.engines.des import LINK_MODELS
 from aoi_des.errors import (

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from aoi_des.config.scenario import SECTIONS
+from aoi_des.config.sections import SECTIONS
 from aoi_des.errors import NO_VALUE, CampaignError, choice_error, unknown_key
 
 __all__ = ["RANGE_KEYS", "SCALES", "dotted_default", "expand_values", "flatten_scenario_keys",

@@ -63,10 +63,9 @@ def jsonable(x: Any) -> Any:
 
 def scenario_metadata(scenario: Scenario) -> dict[str, Any]:
     """Name, source, overrides, digest and the resolved scenario (the file's layout)."""
-    return {"name": scenario.name, "source": getattr(scenario, "source", ""),
-            "overrides": {str(k): v for k, v in getattr(scenario, "overrides", ())},
-            "digest": scenario.digest() if hasattr(scenario, "digest") else None,
-            "resolved": scenario.to_dict()}
+    return {"name": scenario.name, "source": scenario.source,
+            "overrides": {str(k): v for k, v in scenario.overrides},
+            "digest": scenario.digest(), "resolved": scenario.to_dict()}
 
 
 def run_metadata(scenario: Scenario | None = None, **fields: Any) -> dict[str, Any]:

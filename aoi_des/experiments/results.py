@@ -36,7 +36,7 @@ import pandas as pd
 
 from aoi_des.engines.chunk import ChunkResult
 from aoi_des.experiments.stats import estimate, paired_difference
-from aoi_des.planning.policies import expected_total_aoi
+from aoi_des.planning.expected import expected_total_aoi
 from aoi_des.planning.schedule import Plan
 
 __all__ = ["PAIRED_COLUMNS", "STAT_COLUMNS", "SUMMARY_COLUMNS", "Expectation", "expectation",
@@ -94,7 +94,7 @@ def replications_table(results: Mapping[str, ChunkResult], task_names: Sequence[
     names = task_columns(task_names)
     policies = pd.CategoricalDtype(list(results))
     frames = []
-    for code, (name, res) in enumerate(results.items()):
+    for code, res in enumerate(results.values()):
         cols: dict[str, Any] = {
             "policy": pd.Categorical.from_codes(np.full(len(res), code, dtype=np.int8),
                                                 dtype=policies),

@@ -34,7 +34,8 @@ from aoi_des.experiments.backends import Backend, open_backend
 from aoi_des.experiments.campaign import Campaign, load_campaign
 from aoi_des.experiments.replications import Job, error_text, run_replications
 from aoi_des.experiments.store import CampaignStore, check_file, now, open_for_run
-from aoi_des.planning.policies import expected_total_aoi, plan
+from aoi_des.planning.expected import expected_total_aoi
+from aoi_des.planning.policies import plan
 from aoi_des.planning.schedule import Plan
 
 __all__ = ["RunRecord", "plan_summary", "run_campaign"]

@@ -218,7 +218,7 @@ class Replications:
             ``next_checkpoint`` is ``c`` when stopping; a fixed count's
             target is the count itself, met when it is reached.
         """
-        c = int(len(samples[0])) if samples else 0
+        c = len(samples[0]) if samples else 0
         if not self.sequential:
             count = int(self.count or 0)
             return c >= count, True, max(c, count)
