@@ -28,12 +28,12 @@ import pandas as pd
 from _common import out_dir, parser, save_csv
 
 import aoi_des
+from aoi_des.config.link import best_snr_in_envelope
 from aoi_des.planning.cycle import (
     optimize_cycle_brute_force,
     optimize_cycle_paper,
     optimize_cycle_threshold,
 )
-from aoi_des.config.link import best_snr_in_envelope
 
 
 def main() -> None:

@@ -1,4 +1,4 @@
-"""Tests of aoi_des.aoi (Section II-D and III of the paper).
+"""Tests of aoi_des.model.aoi and aoi_des.model.aoi_periodic (Sections II-D and III of the paper).
 
 Four kinds: exact timelines on fixed inputs, brute-force cross-checks (all
 2^n success patterns with a naive slot-by-slot loop written here), checks

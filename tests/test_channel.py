@@ -1,4 +1,4 @@
-"""Tests of aoi_des.channel (Section II-C of the paper; 3GPP TR 36.777 Annex B).
+"""Tests of aoi_des.model.channel, .tr36777, .radio (Section II-C of the paper; TR 36.777 Annex B).
 
 Kinds of test, as in STYLE.md:
 

@@ -1,4 +1,4 @@
-r"""Tests of aoi_des.cycle: one update cycle (Section IV of the paper).
+r"""Tests of aoi_des.planning.cycle: one update cycle (Section IV of the paper).
 
 Kinds of test (STYLE.md):
 
@@ -430,7 +430,7 @@ def expanded_objective(Ts, d, xi, v, t0, A, Tt, T, t, age="paper"):  # type: ign
 
     ``age="paper"``: the age factor ``A + T_s + T_t`` as printed; ``"drop"``:
     ``A + T_s``, the age drop of the definition of G (the convention of
-    aoi_des.cycle). The exponent ``(T_s - f)/t0`` is continuous, as in the
+    aoi_des.planning.cycle). The exponent ``(T_s - f)/t0`` is continuous, as in the
     paper. Where ``T_s >= d / v`` the linear model reaches the target and
     ``P = 1`` (see the test above for the solver right at that bound).
     """

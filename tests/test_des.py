@@ -24,13 +24,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import aoi_des
-from aoi_des.model import aoi
-from aoi_des.engines import des
-from aoi_des.engines import vectorized
-from aoi_des.model import radio
 from aoi_des.config.scenario import scenario_from_dict
+from aoi_des.engines import des, vectorized
 from aoi_des.engines.chunk import simulate_chunk
 from aoi_des.engines.streams import replication_streams
+from aoi_des.model import aoi, radio
 from aoi_des.planning.schedule import Cycle, Plan
 
 T0 = 2  # the paper scenario's attempt_slots t0

@@ -1,4 +1,4 @@
-"""Tests of aoi_des.geometry (Section II-A of the paper: eq. (1), the envelope).
+"""Tests of aoi_des.model.geometry (Section II-A of the paper: eq. (1), the envelope).
 
 * Exact timelines on fixed inputs (the paper scenario's first flight toward
   task A, whose knee and length follow from similar triangles).

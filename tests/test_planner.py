@@ -1,4 +1,4 @@
-"""Tests of aoi_des.planner and aoi_des.plan (Section V of the paper).
+"""Tests of aoi_des.planning: policies, dp, expected, schedule (Section V of the paper).
 
 * Hypothesis properties over random small scenarios (2-3 tasks within 120 m
   of the BS, T = 2000..5000 slots, p_th in [0.6, 0.999], gamma_th in

@@ -1,4 +1,4 @@
-"""Tests of scenario loading (aoi_des.scenario, aoi_des.io) through the Python API.
+"""Tests of scenario loading (aoi_des.config: sections, schema, scenario) through the Python API.
 
 * Table I of the paper: every value of ``scenarios/paper.toml`` asserted.
 * Bundled scenarios load from the source tree and from a built wheel.

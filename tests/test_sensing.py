@@ -1,4 +1,4 @@
-"""Tests of aoi_des.sensing (Section II-B of the paper, eqs. (2)-(4)).
+"""Tests of aoi_des.model.sensing (Section II-B of the paper, eqs. (2)-(4)).
 
 * ``p = exp(-xi d)`` (eq. (2)) and ``P = 1 - (1 - p)**omega`` (eq. (3))
   against the naive formula for moderate values and against an independent
@@ -23,7 +23,11 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from aoi_des import Scenario, sensing_attempts_needed, sensing_success_probability
-from aoi_des.model.sensing import attempt_success_probability, attempts_needed, update_success_probability
+from aoi_des.model.sensing import (
+    attempt_success_probability,
+    attempts_needed,
+    update_success_probability,
+)
 
 # 150 digits: 1 - p must keep p's 17 digits for p down to exp(-150) ~ 1e-65.
 CTX = decimal.Context(prec=150)

@@ -174,8 +174,13 @@ def al_hourani_los_probability(elevation_deg: ArrayLike, a: ArrayLike, b: ArrayL
     for name, given, arr in (("a", a, a_), ("b", b, b_)):
         if not (np.all(np.isfinite(arr)) and np.all(arr > 0.0)):
             raise ArgumentError(name, given, "must be a positive finite number")
-    phi = np.asarray(elevation_deg, dtype=float)
-    return scalar_or_array(_logistic(b_ * (phi - a_) - np.log(a_)))
+    return scalar_or_array(_los_logistic(np.asarray(elevation_deg, dtype=float), a_, b_))
+
+
+def _los_logistic(phi: ArrayLike, a: ArrayLike, b: ArrayLike) -> FloatArray:
+    # The S-curve without the parameter checks, for channels that made them once.
+    z = np.asarray(b, dtype=float) * (np.asarray(phi, dtype=float) - a) - np.log(a)
+    return _logistic(np.asarray(z, dtype=float))
 
 
 def al_hourani_los_probability_scalar(elevation_deg: float, a: float, b: float) -> float:
@@ -260,8 +265,7 @@ class AlHouraniChannel(PlaneChannel):
     def los_probability_plane(self, horizontal_m: ArrayLike, offset_m: ArrayLike,
                               height_m: ArrayLike = 0.0) -> FloatArray:
         """LoS probability ``Pr_L`` [-] at horizontal distance and height offset [m]."""
-        phi = plane_elevation_deg(horizontal_m, offset_m)
-        return np.asarray(al_hourani_los_probability(phi, self.a, self.b), dtype=float)
+        return _los_logistic(plane_elevation_deg(horizontal_m, offset_m), self.a, self.b)
 
     def _fspl_plane_db(self, horizontal_m: ArrayLike, offset_m: ArrayLike) -> Any:
         return free_space_pathloss_db(np.hypot(horizontal_m, offset_m), self.carrier_hz)

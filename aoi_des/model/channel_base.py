@@ -154,10 +154,8 @@ def distance_m(uav_m: ArrayLike, bs_m: ArrayLike) -> Any:
 
     Parameters
     ----------
-    uav_m : array_like, shape (..., 3)
-        UAV positions [m].
-    bs_m : array_like, shape (..., 3)
-        BS antenna position(s) [m], broadcast against ``uav_m``.
+    uav_m, bs_m
+        As in :func:`plane_coordinates`.
 
     Returns
     -------
@@ -180,7 +178,7 @@ def horizontal_distance_m(uav_m: ArrayLike, bs_m: ArrayLike) -> Any:
     Parameters
     ----------
     uav_m, bs_m
-        As in :func:`distance_m`.
+        As in :func:`plane_coordinates`.
 
     Returns
     -------
@@ -212,7 +210,7 @@ def elevation_deg(uav_m: ArrayLike, bs_m: ArrayLike) -> Any:
     Parameters
     ----------
     uav_m, bs_m
-        As in :func:`distance_m`.
+        As in :func:`plane_coordinates`.
 
     Returns
     -------
