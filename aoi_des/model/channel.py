@@ -132,11 +132,6 @@ def _logistic(z: FloatArray) -> FloatArray:
     return np.asarray(np.where(z >= 0.0, 1.0 / (1.0 + e), e / (1.0 + e)), dtype=float)
 
 
-def _logistic_scalar(z: float) -> float:
-    e = math.exp(-abs(z))
-    return 1.0 / (1.0 + e) if z >= 0.0 else e / (1.0 + e)
-
-
 def al_hourani_los_probability(elevation_deg: ArrayLike, a: ArrayLike, b: ArrayLike) -> Any:
     """LoS probability of Al-Hourani et al.: ``1 / (1 + a exp(-b (phi - a)))``.
 
@@ -188,7 +183,9 @@ def al_hourani_los_probability_scalar(elevation_deg: float, a: float, b: float) 
 
     For callers that validated ``a`` and ``b`` once (a channel object).
     """
-    return _logistic_scalar(b * (elevation_deg - a) - math.log(a))
+    z = b * (elevation_deg - a) - math.log(a)
+    e = math.exp(-abs(z))  # the logistic of _logistic, on one float
+    return 1.0 / (1.0 + e) if z >= 0.0 else e / (1.0 + e)
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,7 @@ independent attempts the update's sensing succeeds with probability
 
 :func:`optimal_flight_time` solves the paper's transcendental equation (17):
 the sensing-flight time that maximizes ``P`` for a given sensing time, when
-the distance shrinks at ``v_max`` (Section IV-B1); the planner's
+the distance shrinks at ``v_max`` (Section IV-A1); the planner's
 :func:`aoi_des.planning.cycle.optimize_cycle_paper` uses it.
 
 References
@@ -160,7 +160,7 @@ def optimal_flight_time(sensing_slots: ArrayLike, distance_m: float, xi_per_m: f
 
     References
     ----------
-    .. [2] Zhang et al., Section IV-B1, eq. (17).
+    Eq. (17) of [2], Section IV-A1.
     """
     Ts = np.asarray(sensing_slots, dtype=float)
     d0, xi, v = float(distance_m), float(xi_per_m), float(step_m)

@@ -343,7 +343,7 @@ def optimize_cycle_paper(
     scenario: Scenario, task: int, start_m: FloatArray, start_slot: int,
     previous_generation: float, *, cache: TransmissionCache | None = None,
 ) -> CycleDesign | None:
-    """The paper's iterative sensing / transmission optimization (Section IV-D).
+    """The paper's iterative sensing / transmission optimization (Section IV-C).
 
     1. Start from the design that flies to the point above the target and
        makes the fewest attempts meeting ``p_th`` there; compute its
@@ -374,7 +374,8 @@ def optimize_cycle_paper(
 
     References
     ----------
-    Sections IV-B to IV-E of [1]: eqs. (15)-(17), Remark 1, Proposition 1.
+    Section IV of [1]: eqs. (15)-(17), Remark 1 (IV-A2), the algorithm (IV-C),
+    Proposition 1 (IV-D).
     """
     f = _SensingFlight.of(scenario, task, start_m, start_slot, previous_generation, cache)
     current = _paper_initial_design(f)

@@ -36,6 +36,7 @@ References
 
 from __future__ import annotations
 
+import functools
 import math
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -306,7 +307,9 @@ def transmission_profile_scalar(
     step = scenario.step_m
     h = GRADIENT_STEP_M
     hypot, sqrt = math.hypot, math.sqrt
+    snr = functools.partial(plane_snr_db_scalar, scenario)
     s, z = s0, float(start_m[2])
+    snr_now = snr(s, z)
     s_hist, z_hist = [s], [z]
     bits_hist: list[float] = []
     snr_hist: list[float] = []
@@ -316,16 +319,13 @@ def transmission_profile_scalar(
     for _ in range(int(max_slots)):
         if cum >= need_bits:
             break
-        snr_now = plane_snr_db_scalar(scenario, s, z)
         b = slot_bits_scalar(scenario, snr_now)
         bits_hist.append(b)
         snr_hist.append(snr_now)
         cum = cum + b
         cum_hist.append(cum)
-        gs = (plane_snr_db_scalar(scenario, s + h, z) - plane_snr_db_scalar(scenario, s - h, z)) \
-            / (2 * h)
-        gz = (plane_snr_db_scalar(scenario, s, z + h) - plane_snr_db_scalar(scenario, s, z - h)) \
-            / (2 * h)
+        gs = (snr(s + h, z) - snr(s - h, z)) / (2 * h)
+        gz = (snr(s, z + h) - snr(s, z - h)) / (2 * h)
         norm = hypot(gs, gz)
         if not norm > 0:
             converged = True
@@ -346,9 +346,11 @@ def transmission_profile_scalar(
         if mv > step * (1 + 1e-9):
             ns, nz = s + (ns - s) * step / mv, z + (nz - z) * step / mv
         bad = hypot(ns, nz - zb) < sep - 1e-6 or nz < h0 - 1e-9 or nz > h1 + 1e-9
-        converged = bad or plane_snr_db_scalar(scenario, ns, nz) <= snr_now
+        # The SNR at the accepted point is the next slot's: computed once.
+        snr_next = math.nan if bad else snr(ns, nz)
+        converged = bad or snr_next <= snr_now
         if not converged:
-            s, z = ns, nz
+            s, z, snr_now = ns, nz, snr_next
         s_hist.append(s)
         z_hist.append(z)
         if converged:
