@@ -15,7 +15,7 @@ References
 
 from __future__ import annotations
 
-from typing import Literal, cast
+from typing import Literal, cast, overload
 
 import numpy as np
 
@@ -33,6 +33,21 @@ def _updates(plan: Plan) -> dict[str, np.ndarray]:
         return {"task": np.zeros(0, dtype=np.int64), "generation_slot": np.zeros(0, dtype=np.int64),
                 "delivery_slot": np.zeros(0, dtype=np.int64), "success_probability": np.zeros(0)}
     return plan.arrays()
+
+
+@overload
+def expected_total_aoi(plan: Plan, method: str = ..., per_task: Literal[False] = ...
+                       ) -> float: ...
+
+
+@overload
+def expected_total_aoi(plan: Plan, method: str = ..., *, per_task: Literal[True]
+                       ) -> np.ndarray: ...
+
+
+@overload
+def expected_total_aoi(plan: Plan, method: str = ..., per_task: bool = ...
+                       ) -> float | np.ndarray: ...
 
 
 def expected_total_aoi(plan: Plan, method: str = "exact", per_task: bool = False
