@@ -40,6 +40,7 @@ def main() -> None:
     args = parser(__doc__.splitlines()[0]).parse_args()
     out = out_dir(args.out)
     base = aoi_des.load_scenario("paper")
+    meta = aoi_des.run_metadata(base, quick=bool(args.quick))
     pths = [0.99] if args.quick else [0.9, 0.99, 0.999, 0.9999]
     tasks = range(2) if args.quick else range(base.n_tasks)
     rows = []
@@ -75,7 +76,7 @@ def main() -> None:
                     "distance_where_attempts_reach_p_th_m": d_star,
                 })
     df = pd.DataFrame(rows)
-    save_csv(df, out, "cycle_methods")
+    save_csv(df, out, "cycle_methods", meta)
     with pd.option_context("display.width", 200, "display.max_columns", 30):
         cols = ["p_th", "start", "task", "paper_flight_slots", "paper_attempts", "paper_P",
                 "brute_flight_slots", "brute_attempts", "brute_P", "gap_percent",

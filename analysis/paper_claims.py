@@ -137,15 +137,16 @@ def main() -> None:
     args = parser(__doc__.splitlines()[0]).parse_args()
     out = out_dir(args.out)
     sc = aoi_des.load_scenario("paper")
+    meta = aoi_des.run_metadata(sc, random_order_seed=0, quick=bool(args.quick))
     plt = pyplot()
     r1 = remark1(sc)
-    save_csv(r1, out, "remark1_gain_vs_sensing_time")
+    save_csv(r1, out, "remark1_gain_vs_sensing_time", meta)
     p2 = proposition2(sc, args.quick)
-    save_csv(p2, out, "proposition2_sensing_time")
+    save_csv(p2, out, "proposition2_sensing_time", meta)
     f1 = fig1(sc, args.quick)
-    save_csv(f1, out, "fig1_expected")
+    save_csv(f1, out, "fig1_expected", meta)
     f6 = fig6(sc, args.quick)
-    save_csv(f6, out, "fig6_ratio")
+    save_csv(f6, out, "fig6_ratio", meta)
 
     fig, ax = plt.subplots(2, 2, figsize=(10, 7.5))
     ax[0, 0].plot(r1["sensing_slots"], r1["average_gain"])
@@ -163,7 +164,7 @@ def main() -> None:
     ax[1, 1].set(xlabel="1 - p_th", ylabel="sensing / transmission time", title="Fig. 6")
     ax[1, 1].legend(title="gamma_th")
     fig.tight_layout()
-    save_png(fig, out, "paper_claims")
+    save_png(fig, out, "paper_claims", meta)
 
 
 if __name__ == "__main__":

@@ -96,13 +96,13 @@ import numpy as np
 import simpy
 from numpy.typing import NDArray
 
-from aoi_des.model import radio
 from aoi_des.errors import SimulationError
+from aoi_des.model import radio
 from aoi_des.planning.schedule import check_plan
 
 if TYPE_CHECKING:
-    from aoi_des.planning.schedule import Cycle, Plan
     from aoi_des.config.scenario import Scenario
+    from aoi_des.planning.schedule import Cycle, Plan
 
 __all__ = [
     "HORIZON_PRIORITY",
