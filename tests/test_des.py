@@ -25,7 +25,7 @@ from hypothesis import strategies as st
 
 import aoi_des
 from aoi_des.config.scenario import scenario_from_dict
-from aoi_des.engines import des, vectorized
+from aoi_des.engines import des, links, vectorized
 from aoi_des.engines.chunk import simulate_chunk
 from aoi_des.engines.streams import replication_streams
 from aoi_des.model import aoi, radio
@@ -301,7 +301,7 @@ def test_stochastic_link_moves_deliveries_and_the_next_cycles() -> None:
 def test_sensing_outcomes_are_common_across_links() -> None:
     plan = approach_plan()
     outcomes = {}
-    for link in des.LINK_MODELS:
+    for link in links.LINK_MODELS:
         res = run(plan, seed=9, r=4, link=link)
         outcomes[link] = [e.value for e in tr(res).events if e.kind == "attempt"]
     assert outcomes["mean"] == outcomes["los-nlos"] == outcomes["los-nlos-shadowing"]
@@ -310,7 +310,7 @@ def test_sensing_outcomes_are_common_across_links() -> None:
 def test_channel_tables_use_los_and_nlos_pathloss_not_their_mean() -> None:
     plan = approach_plan()
     sc = plan.scenario
-    tab = des.channel_tables(plan)[0]
+    tab = links.channel_tables(plan)[0]
     c = plan.cycles[0]
     pos = c.positions_m[c.generation_slot - c.start_slot:]
     model = sc.channel_model

@@ -25,7 +25,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from aoi_des.engines import des
-from aoi_des.engines.des import LINK_MODELS, Trace
+from aoi_des.engines.links import LINK_MODELS, channel_tables
+from aoi_des.engines.records import Trace
 from aoi_des.engines.streams import replication_streams, sensing_uniforms
 from aoi_des.engines.vectorized import CompiledPlan, compile_plan, simulate_uniforms
 from aoi_des.errors import SimulationError, choice_error
@@ -51,7 +52,7 @@ def check_integer(name: str, value: Any, minimum: int | None = None) -> int:
 
 
 def check_link(link: Any) -> str:
-    """``link`` if it is one of :data:`~aoi_des.engines.des.LINK_MODELS`."""
+    """``link`` if it is one of :data:`~aoi_des.engines.links.LINK_MODELS`."""
     if link not in LINK_MODELS:
         raise choice_error(SimulationError, "link", link, LINK_MODELS, "link model")
     return str(link)
@@ -153,7 +154,7 @@ def _vectorized_chunk(cp: CompiledPlan, seed: int, start: int, stop: int) -> Chu
 
 def _des_chunk(plan: Plan, seed: int, start: int, stop: int, link: str, trace: bool
                ) -> ChunkResult:
-    tables = des.channel_tables(plan) if link != "mean" else None
+    tables = channel_tables(plan) if link != "mean" else None
     R, N = stop - start, plan.scenario.n_tasks
     total = np.empty(R, dtype=np.int64)
     task = np.empty((R, N), dtype=np.int64)
@@ -213,7 +214,7 @@ def simulate_chunk(plan: Plan, seed: int, start: int, stop: int, link: str = "me
     engine : {"auto", "des", "vectorized"}
         See :func:`resolve_engine`.
     trace : bool
-        Keep each replication's :class:`~aoi_des.engines.des.Trace` (SimPy only).
+        Keep each replication's :class:`~aoi_des.engines.records.Trace` (SimPy only).
 
     Returns
     -------

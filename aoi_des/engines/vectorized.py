@@ -40,7 +40,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from aoi_des.engines.des import SimulationError
+from aoi_des.errors import SimulationError
 from aoi_des.model import aoi
 from aoi_des.planning.schedule import check_plan
 

@@ -69,7 +69,7 @@ from typing import Any
 from aoi_des.config.scenario import Scenario, scenario_from_dict
 from aoi_des.config.schema import bundled_dir, bundled_documents, read_toml, resolve_source
 from aoi_des.engines.chunk import ENGINES, resolve_engine
-from aoi_des.engines.des import LINK_MODELS
+from aoi_des.engines.links import LINK_MODELS
 from aoi_des.errors import (
     NO_VALUE,
     CampaignError,

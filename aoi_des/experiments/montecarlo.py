@@ -44,7 +44,7 @@ from aoi_des.engines.chunk import (
     payload,
     resolve_engine,
 )
-from aoi_des.engines.des import Trace
+from aoi_des.engines.records import Trace
 from aoi_des.errors import SimulationError, choice_error
 from aoi_des.experiments import output
 from aoi_des.experiments.backends import open_backend
@@ -320,7 +320,7 @@ def simulate(
         Precomputed (or synthetic) plans by policy name, used instead of
         planning; they must belong to ``scenario``.
     trace : bool
-        Keep a :class:`~aoi_des.engines.des.Trace` per replication (SimPy
+        Keep a :class:`~aoi_des.engines.records.Trace` per replication (SimPy
         engine; O(N T) memory each).
     confidence : float
         Two-sided level of the intervals, in (0, 1).
