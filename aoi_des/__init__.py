@@ -64,25 +64,24 @@ if TYPE_CHECKING:  # what the lazy table below provides, for type checkers
 # with this table `aoi-des --help` takes 0.04 s instead of 0.89 s (median of
 # 15 runs on the project's 2-core machine), and a script pays only for what
 # it uses.
-_LAZY = {
-    "Scenario": "config.scenario", "load_scenario": "config.scenario",
-    "bundled_names": "config.schema",
-    "LinkBudget": "config.link", "link_budget": "config.link",
-    "sensing_attempts_needed": "config.sensing", "sensing_success_probability": "config.sensing",
-    "Cycle": "planning.schedule", "Plan": "planning.schedule",
-    "POLICIES": "planning.policies", "plan": "planning.policies",
-    "expected_total_aoi": "planning.expected", "expected_aoi_path": "planning.expected",
-    "optimize_cycle": "planning.cycle", "optimal_flight_time": "planning.cycle",
-    "average_gain": "planning.cycle",
-    "simulate": "experiments.montecarlo", "SimulationResult": "experiments.montecarlo",
-    "estimate": "experiments.stats", "paired_difference": "experiments.stats",
-    "load_campaign": "experiments.campaign", "run_campaign": "experiments.runner",
-    "campaign_status": "experiments.reports", "campaign_summary": "experiments.reports",
-    "campaign_paired": "experiments.reports", "campaign_metadata": "experiments.reports",
-    "export": "experiments.reports",
-    "run_metadata": "experiments.output", "write_table": "experiments.output",
-    "read_metadata": "experiments.output",
+_EXPORTS = {
+    "config.scenario": ("Scenario", "load_scenario"),
+    "config.schema": ("bundled_names",),
+    "config.link": ("LinkBudget", "link_budget"),
+    "config.sensing": ("sensing_attempts_needed", "sensing_success_probability"),
+    "planning.schedule": ("Cycle", "Plan"),
+    "planning.policies": ("POLICIES", "plan"),
+    "planning.expected": ("expected_total_aoi", "expected_aoi_path"),
+    "planning.cycle": ("optimize_cycle", "optimal_flight_time", "average_gain"),
+    "experiments.montecarlo": ("simulate", "SimulationResult"),
+    "experiments.stats": ("estimate", "paired_difference"),
+    "experiments.campaign": ("load_campaign",),
+    "experiments.runner": ("run_campaign",),
+    "experiments.reports": ("campaign_status", "campaign_summary", "campaign_paired",
+                            "campaign_metadata", "export"),
+    "experiments.output": ("run_metadata", "write_table", "read_metadata"),
 }
+_LAZY = {name: module for module, names in _EXPORTS.items() for name in names}
 
 
 def __getattr__(name: str) -> Any:

@@ -28,7 +28,7 @@ from aoi_des.engines import des
 from aoi_des.engines.links import LINK_MODELS, channel_tables
 from aoi_des.engines.records import Trace
 from aoi_des.engines.streams import replication_streams, sensing_uniforms
-from aoi_des.engines.vectorized import CompiledPlan, compile_plan, simulate_uniforms
+from aoi_des.engines.vectorized import BlockTotals, CompiledPlan, compile_plan, simulate_uniforms
 from aoi_des.errors import SimulationError, choice_error
 from aoi_des.planning.schedule import Plan, check_plan
 
@@ -84,34 +84,24 @@ def resolve_engine(engine: str, link: str = "mean", trace: bool = False) -> str:
 
 
 @dataclass(frozen=True)
-class ChunkResult:
+class ChunkResult(BlockTotals):
     """Per-replication totals of replications ``start..stop-1`` of one plan.
+
+    The columns of :class:`~aoi_des.engines.vectorized.BlockTotals` (total,
+    per-task and peak AoI [slots], update counters), and
 
     Attributes
     ----------
     replication : ndarray of int64, shape (R,)
         Replication indices.
-    total_aoi : ndarray of int64, shape (R,)
-        Total AoI ``sum_n sum_{t=1}^T A_n(t)`` [slots].
-    task_aoi, peak_aoi : ndarray of int64, shape (R, N)
-        Total and peak AoI of each task [slots].
-    attempted, successful, delivered : ndarray of int64, shape (R,)
-        Updates whose sensing completed by T / also succeeded / also
-        delivered by T.
     engine : str
         ``"vectorized"`` or ``"des"``.
     traces : tuple of Trace, optional
         One per replication with ``trace=True`` (SimPy only).
     """
 
-    replication: IntArray
-    total_aoi: IntArray
-    task_aoi: IntArray
-    peak_aoi: IntArray
-    attempted: IntArray
-    successful: IntArray
-    delivered: IntArray
-    engine: str
+    replication: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    engine: str = ""
     traces: tuple[Trace, ...] | None = field(default=None, repr=False)
 
     def __len__(self) -> int:
@@ -148,8 +138,8 @@ class ChunkResult:
 
 def _vectorized_chunk(cp: CompiledPlan, seed: int, start: int, stop: int) -> ChunkResult:
     b = simulate_uniforms(cp, sensing_uniforms(seed, start, stop, cp.n_draws))
-    return ChunkResult(np.arange(start, stop, dtype=np.int64), b.total_aoi, b.task_aoi,
-                       b.peak_aoi, b.attempted, b.successful, b.delivered, "vectorized")
+    return ChunkResult(b.total_aoi, b.task_aoi, b.peak_aoi, b.attempted, b.successful,
+                       b.delivered, np.arange(start, stop, dtype=np.int64), "vectorized")
 
 
 def _des_chunk(plan: Plan, seed: int, start: int, stop: int, link: str, trace: bool
@@ -169,8 +159,8 @@ def _des_chunk(plan: Plan, seed: int, start: int, stop: int, link: str, trace: b
         counts[:, k] = (res.attempted, res.successful, res.delivered)
         if res.trace is not None:
             traces.append(res.trace)
-    return ChunkResult(np.arange(start, stop, dtype=np.int64), total, task, peak,
-                       counts[0], counts[1], counts[2], "des",
+    return ChunkResult(total, task, peak, counts[0], counts[1], counts[2],
+                       np.arange(start, stop, dtype=np.int64), "des",
                        tuple(traces) if trace else None)
 
 
