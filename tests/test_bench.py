@@ -38,6 +38,7 @@ from aoi_des.bench.processes import child_command
 from aoi_des.cli.bench import table
 from aoi_des.cli.main import main
 from aoi_des.engines import des
+from aoi_des.engines.records import ReplicationResult
 from aoi_des.engines.streams import replication_streams
 from aoi_des.planning.schedule import Cycle, Plan
 
@@ -192,14 +193,14 @@ def test_count_events_counts_the_stopping_event_and_restores_step() -> None:
 # --------------------------------------------------------------------------- #
 # The slot-ticking reference
 # --------------------------------------------------------------------------- #
-def same(a: des.ReplicationResult, b: des.ReplicationResult) -> bool:
+def same(a: ReplicationResult, b: ReplicationResult) -> bool:
     return (a.total_aoi == b.total_aoi and np.array_equal(a.task_aoi, b.task_aoi)
             and np.array_equal(a.peak_aoi, b.peak_aoi)
             and (a.attempted, a.successful, a.delivered)
             == (b.attempted, b.successful, b.delivered))
 
 
-def both(plan: Plan, r: int) -> tuple[des.ReplicationResult, des.ReplicationResult]:
+def both(plan: Plan, r: int) -> tuple[ReplicationResult, ReplicationResult]:
     return (des.simulate_replication(plan, replication_streams(7, r)[0]),
             bench.slot_reference(plan, replication_streams(7, r)[0]))
 

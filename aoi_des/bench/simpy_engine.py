@@ -30,7 +30,8 @@ import numpy as np
 import simpy
 
 from aoi_des import Plan
-from aoi_des.engines.des import ReplicationResult, simulate_replication
+from aoi_des.engines.des import simulate_replication
+from aoi_des.engines.records import ReplicationResult
 from aoi_des.engines.streams import replication_streams
 from aoi_des.planning.schedule import Cycle
 
@@ -192,7 +193,7 @@ def slot_reference(plan: Plan, sensing_rng: np.random.Generator) -> ReplicationR
 
     Returns
     -------
-    aoi_des.engines.des.ReplicationResult
+    aoi_des.engines.records.ReplicationResult
         Without trace.
     """
     sc = plan.scenario
