@@ -86,7 +86,7 @@ QUICK = Sizes(
     vectorized_replications=10_000, des_replications=50, per_generator_replications=300,
     parallel_work_s=0.3, busy_loop_s=0.1, engine_scaling_s=0.2, memory_vectorized=(1_000, 100_000),
     memory_des=(100, 1_000), paper_horizon=3000, paper_tasks=2, large_tasks=3,
-    large_horizon=3000, transmission_scalar_runs=25, transmission_vector_runs=2,
+    large_horizon=3000, transmission_scalar_runs=40, transmission_vector_runs=3,
     campaign_overrides={
         "fig1_total_time": {"grid.timing.horizon_slots": [10_000], **_QUICK_REPS},
         "fig6_thresholds": {"grid.radio.snr_threshold_db": [20.0], "grid.sensing.p_th": [0.99],
