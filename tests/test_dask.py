@@ -14,7 +14,6 @@ import pandas as pd
 import pytest
 
 from aoi_des.cli import main as cli
-
 from aoi_des.errors import AoiDesError
 from aoi_des.experiments import backends
 from aoi_des.experiments.campaign import load_campaign

@@ -1,4 +1,4 @@
-"""Tests of the Monte Carlo layer (aoi_des.experiments.montecarlo, .stats; aoi_des.engines.streams, .chunk).
+"""Tests of Monte Carlo runs: experiments.montecarlo and .stats, engines.streams and .chunk.
 
 Kinds:
 
@@ -33,15 +33,14 @@ import pytest
 from scipy import stats
 
 import aoi_des
-from aoi_des.model import aoi, aoi_periodic
-from aoi_des.errors import AoiDesError
 from aoi_des.config.scenario import scenario_from_dict
-from aoi_des.engines.chunk import ChunkResult, simulate_chunk
 from aoi_des.engines import streams
+from aoi_des.engines.chunk import ChunkResult, simulate_chunk
 from aoi_des.engines.streams import replication_streams, sensing_uniforms
-from aoi_des.errors import SimulationError
+from aoi_des.errors import AoiDesError, SimulationError
 from aoi_des.experiments.montecarlo import simulate
 from aoi_des.experiments.stats import Replications, estimate, paired_difference
+from aoi_des.model import aoi_periodic
 from aoi_des.planning.schedule import Cycle, Plan
 
 T0 = 2  # the paper scenario's attempt_slots t0

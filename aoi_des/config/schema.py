@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from aoi_des.config.sections import SECTIONS, Task
-from aoi_des.errors import ScenarioError, UnknownKeyError, suggest_key, unknown_key
+from aoi_des.errors import FieldError, ScenarioError, UnknownKeyError, suggest_key, unknown_key
 
 DEFAULT_SCENARIO = "paper"
 """Bundled scenario loaded when no source is given."""
@@ -75,18 +75,28 @@ def bundled_names() -> list[str]:
     return [name for name, doc in bundled_documents() if "tasks" in doc]
 
 
-def read_toml(path: Path) -> dict[str, Any]:
-    """Parse a TOML file; a missing file or a syntax error is a one-line ScenarioError."""
+def read_toml_text(path: Path, field: str = "file", error: type[FieldError] = ScenarioError
+                   ) -> tuple[dict[str, Any], str]:
+    """Parse a TOML file: ``(document, text)``.
+
+    A missing or unreadable file or a syntax error is a one-line ``error``
+    naming ``field`` and the path (the package's one reader of TOML files).
+    """
     try:
         text = path.read_text()
     except FileNotFoundError:
-        raise ScenarioError("file", str(path), "no such file") from None
+        raise error(field, str(path), "no such file") from None
     except OSError as e:
-        raise ScenarioError("file", str(path), f"cannot be read ({e.strerror})") from None
+        raise error(field, str(path), f"cannot be read ({e.strerror})") from None
     try:
-        return tomllib.loads(text)
+        return tomllib.loads(text), text
     except tomllib.TOMLDecodeError as e:
-        raise ScenarioError("file", str(path), f"TOML syntax error: {e}") from None
+        raise error(field, str(path), f"TOML syntax error: {e}") from None
+
+
+def read_toml(path: Path) -> dict[str, Any]:
+    """Parse a TOML file; a missing file or a syntax error is a one-line ScenarioError."""
+    return read_toml_text(path)[0]
 
 
 def resolve_source(source: str | Path | None) -> tuple[dict[str, Any], str]:

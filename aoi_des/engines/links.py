@@ -43,6 +43,7 @@ import numpy as np
 import simpy
 from numpy.typing import NDArray
 
+from aoi_des.config.link import slot_bits
 from aoi_des.engines.records import TraceEvent
 from aoi_des.errors import SimulationError, choice_error
 from aoi_des.model import radio
@@ -108,14 +109,6 @@ class CycleChannel:
     bits_nlos: NDArray[np.float64]
 
 
-def _slot_bits(scenario: Scenario, snr_db: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Bits per slot [bit] at SNRs [dB]: ``W log2(1 + SNR) slot_s``, 0 below ``gamma_th``."""
-    r = scenario.radio
-    bits = np.asarray(radio.bits_per_slot(radio.rate_bps(snr_db, r.bandwidth_hz),
-                                       scenario.timing.slot_s), dtype=float)
-    return np.where(snr_db >= r.snr_threshold_db, bits, 0.0)
-
-
 def channel_tables(plan: Plan) -> tuple[CycleChannel, ...]:
     """Per-cycle channel tables of a plan for the block-fading links.
 
@@ -133,8 +126,8 @@ def channel_tables(plan: Plan) -> tuple[CycleChannel, ...]:
         for pl in (model.pathloss_los_db(pos, bs), model.pathloss_nlos_db(pos, bs)):
             rx = radio.received_power_dbm(sc.radio.tx_power_dbm, pl)
             snr.append(np.asarray(radio.snr_db(rx, sc.radio.noise_dbm), dtype=float).reshape(-1))
-        out.append(CycleChannel(p_los, snr[0], snr[1], _slot_bits(sc, snr[0]),
-                                _slot_bits(sc, snr[1])))
+        out.append(CycleChannel(p_los, snr[0], snr[1], slot_bits(sc, snr[0]),
+                                slot_bits(sc, snr[1])))
     return tuple(out)
 
 
@@ -212,7 +205,7 @@ class BlockFadingLink:
                 bits = (tab.bits_los if los else tab.bits_nlos)[idx]
             else:
                 snr = (tab.snr_los_db if los else tab.snr_nlos_db)[idx] - x
-                bits = _slot_bits(self.scenario, snr) if np.any(snr >= th) else np.zeros(n)
+                bits = slot_bits(self.scenario, snr) if np.any(snr >= th) else np.zeros(n)
             cum = sent + np.cumsum(bits)
             k = int(np.searchsorted(cum, need, side="left"))
             if k < n:

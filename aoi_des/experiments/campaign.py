@@ -60,14 +60,19 @@ import hashlib
 import itertools
 import json
 import math
-import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from aoi_des.config.scenario import Scenario, scenario_from_dict
-from aoi_des.config.schema import bundled_dir, bundled_documents, read_toml, resolve_source
+from aoi_des.config.schema import (
+    bundled_dir,
+    bundled_documents,
+    read_toml,
+    read_toml_text,
+    resolve_source,
+)
 from aoi_des.engines.chunk import ENGINES, resolve_engine
 from aoi_des.engines.links import LINK_MODELS
 from aoi_des.errors import (
@@ -379,9 +384,9 @@ def expand_points(grid: Mapping[str, list[Any]], extra: Sequence[Mapping[str, An
         ov = dict(zip(keys, combo, strict=True))
         g = {c: ov[c] if c in ov else dotted_default(base_plain, c) for c in cols}
         points.append(Point(len(points), ov, g, "grid"))
-    for i, ov in enumerate(extra):
-        g = {c: ov[c] if c in ov else dotted_default(base_plain, c) for c in cols}
-        points.append(Point(len(points), dict(ov), g, f"points[{i}]"))
+    for i, ex in enumerate(extra):
+        g = {c: ex[c] if c in ex else dotted_default(base_plain, c) for c in cols}
+        points.append(Point(len(points), dict(ex), g, f"points[{i}]"))
     seen: dict[str, int] = {}
     for p in points:
         key = json.dumps(p.grid, sort_keys=True, default=str)
@@ -489,16 +494,7 @@ def load_campaign(source: str | Path, overrides: Mapping[str, Any] | None = None
     Campaign
     """
     p = campaign_file(source)
-    try:
-        text = p.read_text()
-    except FileNotFoundError:
-        raise CampaignError("campaign", str(p), "no such file") from None
-    except OSError as e:
-        raise CampaignError("campaign", str(p), f"cannot be read ({e.strerror})") from None
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise CampaignError("campaign", str(p), f"TOML syntax error: {e}") from None
+    doc, text = read_toml_text(p, "campaign", CampaignError)
     if overrides:
         _apply_overrides(doc, overrides)
     return campaign_from_dict(doc, source=str(p), text=text, base_dir=p.resolve().parent)

@@ -117,6 +117,12 @@ class _Progress:
 # ---------------------------------------------------------------------------
 # the store as the driver's sink
 # ---------------------------------------------------------------------------
+def _pair(job: Job) -> tuple[int, str]:
+    """The (point, policy) of a campaign's job."""
+    key: tuple[int, str] = job.key  # type: ignore[assignment]
+    return int(key[0]), str(key[1])
+
+
 class _StoreSink:
     """Commits every chunk; records stopping points and failures per (point, policy)."""
 
@@ -124,22 +130,18 @@ class _StoreSink:
         self.store = store
 
     def add(self, job: Job, chunk: ChunkResult) -> None:
-        point, policy = job.key  # type: ignore[misc]
-        self.store.add_chunk(point, policy, chunk)
+        self.store.add_chunk(*_pair(job), chunk)
 
     def totals(self, job: Job, stop: int) -> np.ndarray:
-        point, policy = job.key  # type: ignore[misc]
-        return self.store.total_aoi(point, policy, stop=stop)
+        return self.store.total_aoi(*_pair(job), stop=stop)
 
     def finish(self, jobs: Sequence[Job], replications: int, target_met: bool) -> None:
         for j in jobs:
-            point, policy = j.key  # type: ignore[misc]
-            self.store.set_plan(point, policy, "done", replications=replications,
+            self.store.set_plan(*_pair(j), "done", replications=replications,
                                 target_met=target_met)
 
     def fail(self, job: Job, start: int, stop: int, error: BaseException) -> None:
-        point, policy = job.key  # type: ignore[misc]
-        self.store.set_plan(point, policy, "failed",
+        self.store.set_plan(*_pair(job), "failed",
                             error=f"simulation of replications {start}..{stop - 1} failed: "
                                   f"{error_text(error)}")
 
