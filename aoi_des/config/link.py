@@ -21,6 +21,7 @@ Two views of the same link:
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -106,12 +107,29 @@ def plane_snr_db(scenario: Scenario, radial_m: ArrayLike, height_m: ArrayLike) -
     return _snr_from_pathloss(scenario, pl)
 
 
+def plane_snr_function_scalar(scenario: Scenario) -> Callable[[float, float], float]:
+    """Scalar twin of :func:`plane_snr_db`, scenario bound: ``snr(radial_m, height_m)`` [dB].
+
+    The planner's transmission flight calls it six times per slot, so the
+    scenario's constants are looked up once here and a call costs one
+    Python call of the channel's scalar pathloss. ``(P_T - PL) - sigma^2``
+    is :func:`aoi_des.model.radio.received_power_dbm` then
+    :func:`~aoi_des.model.radio.snr_db` (eq. (6) and the SNR), in the same
+    order of operations as :func:`plane_snr_db`; a test checks the two agree.
+    """
+    pathloss = scenario.channel_model.mean_pathloss_plane_db_scalar
+    zb = float(scenario.bs.position_m[2])
+    tx, noise = float(scenario.radio.tx_power_dbm), float(scenario.radio.noise_dbm)
+
+    def snr(radial_m: float, height_m: float) -> float:
+        return (tx - pathloss(abs(radial_m), height_m - zb, height_m)) - noise
+
+    return snr
+
+
 def plane_snr_db_scalar(scenario: Scenario, radial_m: float, height_m: float) -> float:
-    """Scalar twin of :func:`plane_snr_db` on Python floats [dB]."""
-    pl = scenario.channel_model.mean_pathloss_plane_db_scalar(
-        abs(radial_m), height_m - scenario.bs.position_m[2], height_m)
-    r = scenario.radio
-    return radio.snr_db_scalar(radio.received_power_dbm_scalar(r.tx_power_dbm, pl), r.noise_dbm)
+    """Scalar twin of :func:`plane_snr_db` on Python floats [dB] (one point)."""
+    return plane_snr_function_scalar(scenario)(radial_m, height_m)
 
 
 def plane_bits_per_slot(scenario: Scenario, radial_m: ArrayLike, height_m: ArrayLike
@@ -218,6 +236,7 @@ __all__ = [
     "plane_bits_per_slot_scalar",
     "plane_snr_db",
     "plane_snr_db_scalar",
+    "plane_snr_function_scalar",
     "slot_bits",
     "slot_bits_scalar",
     "snr_db_at",

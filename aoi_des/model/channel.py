@@ -44,7 +44,7 @@ References
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, ClassVar, Protocol
 
 import numpy as np
@@ -61,9 +61,7 @@ from aoi_des.model.channel_base import (
     elevation_deg,
     horizontal_distance_m,
     los_weighted_pathloss_db,
-    los_weighted_pathloss_db_scalar,
     plane_elevation_deg,
-    plane_elevation_deg_scalar,
     scalar_or_array,
 )
 from aoi_des.model.tr36777 import TR36777_VARIANTS, Tr36777Channel
@@ -121,11 +119,6 @@ def free_space_pathloss_db(distance_m: ArrayLike, carrier_hz: ArrayLike) -> Any:
     return scalar_or_array(20.0 * np.log10(d) + l_fs)
 
 
-def free_space_pathloss_db_scalar(distance_m: float, carrier_hz: float) -> float:
-    """Scalar twin of :func:`free_space_pathloss_db` on Python floats [dB]."""
-    return 20.0 * math.log10(distance_m) + (20.0 * math.log10(carrier_hz) + _FSPL_CONSTANT_DB)
-
-
 def _logistic(z: FloatArray) -> FloatArray:
     # 1 / (1 + exp(-z)) without overflow for large |z|.
     e = np.exp(-np.abs(z))
@@ -178,16 +171,6 @@ def _los_logistic(phi: ArrayLike, a: ArrayLike, b: ArrayLike) -> FloatArray:
     return _logistic(np.asarray(z, dtype=float))
 
 
-def al_hourani_los_probability_scalar(elevation_deg: float, a: float, b: float) -> float:
-    """Scalar twin of :func:`al_hourani_los_probability` [-], without its checks.
-
-    For callers that validated ``a`` and ``b`` once (a channel object).
-    """
-    z = b * (elevation_deg - a) - math.log(a)
-    e = math.exp(-abs(z))  # the logistic of _logistic, on one float
-    return 1.0 / (1.0 + e) if z >= 0.0 else e / (1.0 + e)
-
-
 @dataclass(frozen=True)
 class AlHouraniChannel(PlaneChannel):
     """Air-to-ground channel of Al-Hourani et al., as used by the paper.
@@ -229,12 +212,18 @@ class AlHouraniChannel(PlaneChannel):
     eta_nlos_db: float
 
     name: ClassVar[str] = "al-hourani"
+    # Constants of the scalar twin, derived once in __post_init__.
+    _fspl_offset_db: float = field(init=False, repr=False, compare=False)
+    _ln_a: float = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for fld in ("carrier_hz", "a", "b"):
             check_parameter("AlHouraniChannel", fld, getattr(self, fld), positive=True)
         for fld in ("eta_los_db", "eta_nlos_db"):
             check_parameter("AlHouraniChannel", fld, getattr(self, fld), positive=False)
+        object.__setattr__(self, "_fspl_offset_db",
+                           20.0 * math.log10(self.carrier_hz) + _FSPL_CONSTANT_DB)
+        object.__setattr__(self, "_ln_a", math.log(self.a))
 
     @classmethod
     def from_environment(cls, name: str, carrier_hz: float) -> AlHouraniChannel:
@@ -291,11 +280,21 @@ class AlHouraniChannel(PlaneChannel):
 
     def mean_pathloss_plane_db_scalar(self, horizontal_m: float, offset_m: float,
                                       height_m: float = 0.0) -> float:
-        """Scalar twin of :meth:`mean_pathloss_plane_db` on Python floats [dB]."""
-        fspl = free_space_pathloss_db_scalar(math.hypot(horizontal_m, offset_m), self.carrier_hz)
-        p = al_hourani_los_probability_scalar(plane_elevation_deg_scalar(horizontal_m, offset_m),
-                                              self.a, self.b)
-        return los_weighted_pathloss_db_scalar(p, fspl + self.eta_los_db, fspl + self.eta_nlos_db)
+        """Scalar twin of :meth:`mean_pathloss_plane_db` on Python floats [dB].
+
+        One body, with the carrier's free-space term and ``ln a`` computed
+        once: the planner's transmission flight evaluates it six times per
+        slot (the SNR and its gradient), so nested helper calls would
+        dominate its cost. The same operations as the vector path:
+        :func:`free_space_pathloss_db`, the logistic of
+        :func:`al_hourani_los_probability` and eq. (5); a test checks that
+        the two agree.
+        """
+        fspl = 20.0 * math.log10(math.hypot(horizontal_m, offset_m)) + self._fspl_offset_db
+        x = self.b * (math.degrees(math.atan2(offset_m, horizontal_m)) - self.a) - self._ln_a
+        e = math.exp(-abs(x))
+        p = 1.0 / (1.0 + e) if x >= 0.0 else e / (1.0 + e)
+        return p * (fspl + self.eta_los_db) + (1.0 - p) * (fspl + self.eta_nlos_db)
 
     def validate(self, uav_m: ArrayLike, bs_m: ArrayLike) -> None:
         """Check that every position is in the validity range (``d > 0``).
@@ -430,11 +429,9 @@ __all__ = [
     "ChannelRangeError",
     "Tr36777Channel",
     "al_hourani_los_probability",
-    "al_hourani_los_probability_scalar",
     "distance_m",
     "elevation_deg",
     "free_space_pathloss_db",
-    "free_space_pathloss_db_scalar",
     "horizontal_distance_m",
     "make_channel",
 ]

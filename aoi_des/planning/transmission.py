@@ -36,7 +36,6 @@ References
 
 from __future__ import annotations
 
-import functools
 import math
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -49,7 +48,7 @@ from aoi_des.config.link import (
     plane_bits_per_slot,
     plane_bits_per_slot_scalar,
     plane_snr_db,
-    plane_snr_db_scalar,
+    plane_snr_function_scalar,
     slot_bits,
     slot_bits_scalar,
 )
@@ -292,7 +291,7 @@ def transmission_profile_scalar(
     Notes
     -----
     The algorithm of :func:`transmission_profile`, slot by slot through the
-    ``_scalar`` twins of the link (:func:`aoi_des.config.link.plane_snr_db_scalar`):
+    ``_scalar`` twins of the link (:func:`aoi_des.config.link.plane_snr_function_scalar`):
     a slot costs a few microseconds instead of the tens that numpy's
     per-call overhead costs on arrays of one element. The slot loop is one
     body on purpose: helpers would add Python calls to every slot of every
@@ -307,7 +306,7 @@ def transmission_profile_scalar(
     step = scenario.step_m
     h = GRADIENT_STEP_M
     hypot, sqrt = math.hypot, math.sqrt
-    snr = functools.partial(plane_snr_db_scalar, scenario)
+    snr = plane_snr_function_scalar(scenario)
     s, z = s0, float(start_m[2])
     snr_now = snr(s, z)
     s_hist, z_hist = [s], [z]
