@@ -9,9 +9,8 @@ from typing import Any
 from aoi_des import Scenario, SimulationResult, plan, simulate
 from aoi_des.cli.arguments import add_cycle_method, add_policy, add_seed, load, policy_names
 from aoi_des.cli.output import SET_FLAGS, print_json
-
-LINKS = ("mean", "los-nlos", "los-nlos-shadowing")
-ENGINES = ("auto", "des", "vectorized")
+from aoi_des.engines.chunk import ENGINES
+from aoi_des.engines.links import LINK_MODELS as LINKS
 
 #: Parameters of :func:`aoi_des.simulate` and the flags that set them.
 FLAGS = {**SET_FLAGS, "policy": "--policy", "cycle_method": "--cycle-method",
