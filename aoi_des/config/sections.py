@@ -15,7 +15,9 @@ Every constructor validates its values and raises
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any, ClassVar
 
 from aoi_des.errors import ScenarioError
 from aoi_des.model.channel import ENVIRONMENT_NAMES, MODEL_NAMES
@@ -36,6 +38,10 @@ DP_MODELS = ("reference", "pairwise")
 """Values of ``planner.dp_model`` (the cycle models of :mod:`aoi_des.planning.dp`)."""
 
 
+_Check = Callable[[str, Any], None]
+"""A check of one field: ``check(dotted_name, value)`` raises ScenarioError or returns."""
+
+
 def _finite(fld: str, value: float) -> None:
     if not math.isfinite(value):
         raise ScenarioError(fld, value, "must be a finite number")
@@ -53,6 +59,27 @@ def _non_negative(fld: str, value: float) -> None:
         raise ScenarioError(fld, value, "must be >= 0")
 
 
+def _open_unit(fld: str, value: float) -> None:
+    _finite(fld, value)
+    if not 0.0 < value < 1.0:
+        raise ScenarioError(fld, value, "must be in (0, 1)")
+
+
+def _at_least(minimum: int) -> _Check:
+    """The check of an integer count ``>= minimum`` (no finiteness test: ints are finite)."""
+    def check(fld: str, value: int) -> None:
+        if value < minimum:
+            raise ScenarioError(fld, value, f"must be >= {minimum}")
+    return check
+
+
+def _one_of(choices: tuple[str, ...]) -> _Check:
+    def check(fld: str, value: str) -> None:
+        if value not in choices:
+            raise ScenarioError(fld, value, f"must be one of {', '.join(choices)}")
+    return check
+
+
 def check_vector(fld: str, value: tuple[float, ...], n: int) -> None:
     """Raise ScenarioError unless ``value`` has ``n`` finite components."""
     if len(value) != n:
@@ -62,13 +89,31 @@ def check_vector(fld: str, value: tuple[float, ...], n: int) -> None:
             raise ScenarioError(fld, list(value), "components must be finite numbers")
 
 
-def _choice(fld: str, value: str, choices: tuple[str, ...]) -> None:
-    if value not in choices:
-        raise ScenarioError(fld, value, f"must be one of {', '.join(choices)}")
+def _antenna_position(fld: str, value: tuple[float, ...]) -> None:
+    check_vector(fld, value, 3)
+    if value[2] < 0:
+        raise ScenarioError(fld, list(value), "height must be >= 0")
+
+
+class _Section:
+    """Base of the validated sections: runs the table ``_checks`` after construction.
+
+    ``_checks`` lists ``(field, check)`` pairs in the order the fields are
+    checked, so that the first bad field is the one reported; a section with
+    checks that relate several fields adds them in its own ``__post_init__``
+    after calling this one.
+    """
+
+    _table: ClassVar[str]
+    _checks: ClassVar[tuple[tuple[str, _Check], ...]] = ()
+
+    def __post_init__(self) -> None:
+        for name, check in self._checks:
+            check(f"{self._table}.{name}", getattr(self, name))
 
 
 @dataclass(frozen=True)
-class Timing:
+class Timing(_Section):
     """Slotted time (Section II-A; Table I).
 
     Attributes
@@ -85,16 +130,13 @@ class Timing:
     horizon_slots: int = 30_000
     initial_age_slots: int = 0
 
-    def __post_init__(self) -> None:
-        _positive("timing.slot_s", self.slot_s)
-        if self.horizon_slots < 1:
-            raise ScenarioError("timing.horizon_slots", self.horizon_slots, "must be >= 1")
-        if self.initial_age_slots < 0:
-            raise ScenarioError("timing.initial_age_slots", self.initial_age_slots, "must be >= 0")
+    _table = "timing"
+    _checks = (("slot_s", _positive), ("horizon_slots", _at_least(1)),
+               ("initial_age_slots", _at_least(0)))
 
 
 @dataclass(frozen=True)
-class BaseStation:
+class BaseStation(_Section):
     """The BS antenna at ``(0, 0, H)`` (Section II-A).
 
     Attributes
@@ -110,15 +152,12 @@ class BaseStation:
     position_m: tuple[float, float, float] = (0.0, 0.0, 25.0)
     min_separation_m: float = 10.0
 
-    def __post_init__(self) -> None:
-        check_vector("bs.position_m", self.position_m, 3)
-        if self.position_m[2] < 0:
-            raise ScenarioError("bs.position_m", list(self.position_m), "height must be >= 0")
-        _positive("bs.min_separation_m", self.min_separation_m)
+    _table = "bs"
+    _checks = (("position_m", _antenna_position), ("min_separation_m", _positive))
 
 
 @dataclass(frozen=True)
-class Uav:
+class Uav(_Section):
     """UAV kinematics, eq. (1): ``||v|| <= v_max``, ``h_min <= z <= h_max``.
 
     Attributes
@@ -136,10 +175,12 @@ class Uav:
     max_height_m: float = 100.0
     start_m: tuple[float, float, float] = (0.0, 0.0, 100.0)
 
+    _table = "uav"
+    _checks = (("max_speed_mps", _positive), ("min_height_m", _positive),
+               ("max_height_m", _positive))
+
     def __post_init__(self) -> None:
-        _positive("uav.max_speed_mps", self.max_speed_mps)
-        _positive("uav.min_height_m", self.min_height_m)
-        _positive("uav.max_height_m", self.max_height_m)
+        super().__post_init__()
         if self.min_height_m > self.max_height_m:
             raise ScenarioError(
                 "uav.min_height_m",
@@ -158,7 +199,7 @@ class Uav:
 
 
 @dataclass(frozen=True)
-class Sensing:
+class Sensing(_Section):
     """Probabilistic sensing, eqs. (2)-(4).
 
     Attributes
@@ -178,18 +219,13 @@ class Sensing:
     data_per_attempt_bits: float = 20e6
     p_th: float = 0.99
 
-    def __post_init__(self) -> None:
-        _non_negative("sensing.xi_per_m", self.xi_per_m)
-        if self.attempt_slots < 1:
-            raise ScenarioError("sensing.attempt_slots", self.attempt_slots, "must be >= 1")
-        _positive("sensing.data_per_attempt_bits", self.data_per_attempt_bits)
-        _finite("sensing.p_th", self.p_th)
-        if not 0.0 < self.p_th < 1.0:
-            raise ScenarioError("sensing.p_th", self.p_th, "must be in (0, 1)")
+    _table = "sensing"
+    _checks = (("xi_per_m", _non_negative), ("attempt_slots", _at_least(1)),
+               ("data_per_attempt_bits", _positive), ("p_th", _open_unit))
 
 
 @dataclass(frozen=True)
-class Radio:
+class Radio(_Section):
     """Uplink radio (Section II-C, eqs. (6)-(8)).
 
     Attributes
@@ -212,16 +248,13 @@ class Radio:
     noise_dbm: float = -96.0
     snr_threshold_db: float = 10.0
 
-    def __post_init__(self) -> None:
-        _positive("radio.carrier_hz", self.carrier_hz)
-        _positive("radio.bandwidth_hz", self.bandwidth_hz)
-        _finite("radio.tx_power_dbm", self.tx_power_dbm)
-        _finite("radio.noise_dbm", self.noise_dbm)
-        _finite("radio.snr_threshold_db", self.snr_threshold_db)
+    _table = "radio"
+    _checks = (("carrier_hz", _positive), ("bandwidth_hz", _positive),
+               ("tx_power_dbm", _finite), ("noise_dbm", _finite), ("snr_threshold_db", _finite))
 
 
 @dataclass(frozen=True)
-class Channel:
+class Channel(_Section):
     """Air-to-ground channel model selection.
 
     Attributes
@@ -247,13 +280,10 @@ class Channel:
     eta_los_db: float = 1.0
     eta_nlos_db: float = 20.0
 
-    def __post_init__(self) -> None:
-        _choice("channel.model", self.model, CHANNEL_MODELS)
-        _choice("channel.environment", self.environment, ENVIRONMENTS)
-        _positive("channel.a", self.a)
-        _positive("channel.b", self.b)
-        _finite("channel.eta_los_db", self.eta_los_db)
-        _finite("channel.eta_nlos_db", self.eta_nlos_db)
+    _table = "channel"
+    _checks = (("model", _one_of(CHANNEL_MODELS)), ("environment", _one_of(ENVIRONMENTS)),
+               ("a", _positive), ("b", _positive),
+               ("eta_los_db", _finite), ("eta_nlos_db", _finite))
 
 
 @dataclass(frozen=True)
@@ -273,7 +303,7 @@ class Task:
 
 
 @dataclass(frozen=True)
-class Planner:
+class Planner(_Section):
     """Options of the optimizer (Sections IV and V); not in the paper's Table I.
 
     Attributes
@@ -307,17 +337,14 @@ class Planner:
     tolerance: float = 1e-9
     max_iterations: int = 50
 
-    def __post_init__(self) -> None:
-        _choice("planner.cycle_method", self.cycle_method, CYCLE_METHODS)
-        _choice("planner.dp_reward", self.dp_reward, DP_REWARDS)
-        _choice("planner.dp_model", self.dp_model, DP_MODELS)
-        _positive("planner.tolerance", self.tolerance)
-        if self.max_iterations < 1:
-            raise ScenarioError("planner.max_iterations", self.max_iterations, "must be >= 1")
+    _table = "planner"
+    _checks = (("cycle_method", _one_of(CYCLE_METHODS)), ("dp_reward", _one_of(DP_REWARDS)),
+               ("dp_model", _one_of(DP_MODELS)), ("tolerance", _positive),
+               ("max_iterations", _at_least(1)))
 
 
 @dataclass(frozen=True)
-class Link:
+class Link(_Section):
     """Parameters of the stochastic link models of the simulator (not in the paper).
 
     Attributes
@@ -336,11 +363,9 @@ class Link:
     shadowing_los_db: float = 4.0
     shadowing_nlos_db: float = 6.0
 
-    def __post_init__(self) -> None:
-        if self.block_slots < 1:
-            raise ScenarioError("link.block_slots", self.block_slots, "must be >= 1")
-        _non_negative("link.shadowing_los_db", self.shadowing_los_db)
-        _non_negative("link.shadowing_nlos_db", self.shadowing_nlos_db)
+    _table = "link"
+    _checks = (("block_slots", _at_least(1)), ("shadowing_los_db", _non_negative),
+               ("shadowing_nlos_db", _non_negative))
 
 
 SECTIONS: dict[str, type] = {

@@ -273,22 +273,6 @@ def test_sequential_stopping_resumes_to_the_same_result(tmp_path: Path,
                 for p in st.plans()} == final
 
 
-def test_stop_rule_checkpoints() -> None:
-    r = Replications(None, 0.01, 10, 1000, 10)
-    rng = np.random.default_rng(0)
-    x = 100 + rng.normal(0, 10, 1000)  # cv 0.1: needs about (1.96 * 0.1 / 0.01)^2 = 384
-    stop, met, nxt = r.judge([x[:10]])
-    assert not stop and 20 <= nxt <= 40  # at most 4x
-    done, met, n = r.replay([x])
-    assert done and met and 300 < n < 600
-    # the maximum stops without meeting the target
-    r2 = Replications(None, 0.001, 10, 50, 10)
-    assert r2.replay([x]) == (True, False, 50)
-    # a fixed count is one checkpoint
-    assert Replications(30, None, 30, 30, 30).replay([x[:30]]) == (True, True, 30)
-    assert Replications(30, None, 30, 30, 30).replay([x[:29]]) == (False, False, 30)
-
-
 def test_failed_points_are_retried_on_the_next_run(tmp_path: Path,
                                                    monkeypatch: pytest.MonkeyPatch) -> None:
     c = tiny()

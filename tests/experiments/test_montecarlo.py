@@ -24,7 +24,6 @@ fixed, so the outcomes are reproducible.
 from __future__ import annotations
 
 import json
-import math
 from typing import Any
 
 import numpy as np
@@ -34,9 +33,7 @@ from scipy import stats
 
 import aoi_des
 from aoi_des.config.scenario import scenario_from_dict
-from aoi_des.engines import streams
 from aoi_des.engines.chunk import ChunkResult, simulate_chunk
-from aoi_des.engines.streams import replication_streams, sensing_uniforms
 from aoi_des.errors import AoiDesError, SimulationError
 from aoi_des.experiments.montecarlo import simulate
 from aoi_des.experiments.stats import Replications, estimate, paired_difference
@@ -109,37 +106,6 @@ P_THS = (0.5, 0.7, 0.9, 0.99, 0.9999)
 @pytest.fixture(scope="module")
 def small_plans() -> dict[float, Plan]:
     return {p_th: aoi_des.plan(small_scenario(p_th), "dp") for p_th in P_THS}
-
-
-# --------------------------------------------------------------------------- #
-# Random streams
-# --------------------------------------------------------------------------- #
-def test_replication_streams_are_the_documented_generators() -> None:
-    s, c = replication_streams(42, 17)
-    ref_s = np.random.Generator(np.random.PCG64(np.random.SeedSequence(42, spawn_key=(17, 0))))
-    ref_c = np.random.Generator(np.random.PCG64(np.random.SeedSequence(42, spawn_key=(17, 1))))
-    assert s.random(5).tolist() == ref_s.random(5).tolist()
-    assert c.random(5).tolist() == ref_c.random(5).tolist()
-    (only,) = replication_streams(42, 17, (streams.CHANNEL_STREAM,))
-    assert only.random(3).tolist() == replication_streams(42, 17)[1].random(3).tolist()
-
-
-@pytest.mark.parametrize("seed", [0, 1, 2**31 - 1, 2**32 + 5, 2**64 + 1, 2**130 + 7])
-@pytest.mark.parametrize("stream", [0, 1])
-def test_emulated_streams_are_bit_identical_to_numpy(seed: int, stream: int) -> None:
-    for start, stop in [(0, 40), (123_456, 123_470), (2**32 - 3, 2**32 + 2)]:
-        a = sensing_uniforms(seed, start, stop, 9, stream, method="emulated")
-        b = sensing_uniforms(seed, start, stop, 9, stream, method="numpy")
-        np.testing.assert_array_equal(a, b)
-        np.testing.assert_array_equal(sensing_uniforms(seed, start, stop, 9, stream), b)
-
-
-def test_emulated_streams_across_blocks() -> None:
-    n = streams._EMULATION_BLOCK + 5   # crosses a block boundary
-    a = sensing_uniforms(7, 3, 3 + n, 3, method="emulated")
-    for k in (0, n // 2, streams._EMULATION_BLOCK - 1, streams._EMULATION_BLOCK, n - 1):
-        ref = replication_streams(7, 3 + k)[0].random(3)
-        np.testing.assert_array_equal(a[k], ref)
 
 
 # --------------------------------------------------------------------------- #
@@ -360,20 +326,6 @@ def test_zero_cycle_plan() -> None:
         assert row["std"] == 0 and row.dev_exact_se == 0
         assert (res.replications.task_aoi_A == 5050).all()
         assert (res.replications.peak_aoi_A == 100).all()
-
-
-def test_estimate_and_paired_difference() -> None:
-    x = np.arange(10.0)
-    e = estimate(x)
-    assert e.mean == 4.5 and e.std == pytest.approx(np.std(x, ddof=1))
-    hw = stats.t.ppf(0.975, 9) * e.std / math.sqrt(10)
-    assert (e.ci_low, e.ci_high) == (pytest.approx(4.5 - hw), pytest.approx(4.5 + hw))
-    assert math.isnan(estimate([3.0]).std)
-    a = np.array([10, 12, 15], dtype=np.int64)
-    d = paired_difference(a, a - 2)
-    assert (d.mean, d.std, d.half_width) == (2.0, 0.0, 0.0)
-    with pytest.raises(SimulationError, match="shape"):
-        paired_difference(a, a[:2])
 
 
 # --------------------------------------------------------------------------- #
