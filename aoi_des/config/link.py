@@ -26,15 +26,14 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from aoi_des.model import radio
+from aoi_des.model.arrays import FloatArray
 from aoi_des.model.channel_base import distance_m, elevation_deg
 
 if TYPE_CHECKING:
     from aoi_des.config.scenario import Scenario
-
-FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)

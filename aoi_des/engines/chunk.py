@@ -22,7 +22,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from aoi_des.engines import des
 from aoi_des.engines.links import LINK_MODELS, channel_tables
@@ -30,6 +29,7 @@ from aoi_des.engines.records import Trace
 from aoi_des.engines.streams import replication_streams, sensing_uniforms
 from aoi_des.engines.vectorized import BlockTotals, CompiledPlan, compile_plan, simulate_uniforms
 from aoi_des.errors import SimulationError, choice_error
+from aoi_des.model.arrays import IntArray
 from aoi_des.planning.schedule import Plan, check_plan
 
 __all__ = ["ENGINES", "ChunkResult", "check_integer", "check_link", "payload", "resolve_engine",
@@ -37,8 +37,6 @@ __all__ = ["ENGINES", "ChunkResult", "check_integer", "check_link", "payload", "
 
 ENGINES = ("auto", "des", "vectorized")
 """``auto``: vectorized for the ``mean`` link (without trace), SimPy otherwise."""
-
-IntArray = NDArray[np.int64]
 
 
 def check_integer(name: str, value: Any, minimum: int | None = None) -> int:

@@ -42,6 +42,7 @@ from numpy.typing import NDArray
 
 from aoi_des.errors import SimulationError
 from aoi_des.model import aoi
+from aoi_des.model.arrays import IntArray
 from aoi_des.planning.schedule import check_plan
 
 if TYPE_CHECKING:
@@ -49,8 +50,6 @@ if TYPE_CHECKING:
 
 __all__ = ["BlockTotals", "CompiledPlan", "compile_plan", "draw_uniforms", "simulate_block",
            "simulate_uniforms"]
-
-IntArray = NDArray[np.int64]
 
 
 @dataclass(frozen=True)

@@ -16,9 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from aoi_des.errors import ArgumentError
-
-IntArray = NDArray[np.int64]
-FloatArray = NDArray[np.float64]
+from aoi_des.model.arrays import FloatArray, IntArray
 
 
 def _shown(arr: np.ndarray) -> Any:

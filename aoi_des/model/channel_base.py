@@ -39,11 +39,10 @@ import numbers
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from aoi_des.errors import ArgumentError, FieldError
-
-FloatArray = NDArray[np.float64]
+from aoi_des.model.arrays import FloatArray
 
 SPEED_OF_LIGHT_MPS = 299_792_458.0
 """Speed of light in vacuum ``c`` [m/s] (exact, SI)."""

@@ -18,7 +18,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-FloatArray = NDArray[np.float64]
+from aoi_des.model.arrays import FloatArray
 
 #: Tolerance [m] used when checking that a computed position lies in the envelope.
 ENVELOPE_TOLERANCE_M = 1e-9

@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize.elementwise import find_root
 
-FloatArray = NDArray[np.float64]
+from aoi_des.model.arrays import FloatArray
 
 #: Cap on the number of attempts computed by :func:`attempts_needed` (2**53).
 MAX_ATTEMPTS = float(2**53)

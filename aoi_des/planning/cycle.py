@@ -66,6 +66,7 @@ from aoi_des.config.link import snr_db_at
 from aoi_des.config.sections import CYCLE_METHODS
 from aoi_des.errors import ArgumentError, InfeasibleError, choice_error
 from aoi_des.model import geometry as geo
+from aoi_des.model.arrays import FloatArray
 from aoi_des.model.sensing import (
     P_ROUNDS_TO_ONE,
     attempt_success_probability,
@@ -79,7 +80,6 @@ from aoi_des.planning.transmission import TransmissionCache, transmission_profil
 if TYPE_CHECKING:
     from aoi_des.config.scenario import Scenario
 
-FloatArray = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class CycleDesign:

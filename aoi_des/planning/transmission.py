@@ -53,14 +53,13 @@ from aoi_des.config.link import (
     slot_bits_scalar,
 )
 from aoi_des.errors import ArgumentError
+from aoi_des.model.arrays import FloatArray
 
 if TYPE_CHECKING:
     from aoi_des.config.scenario import Scenario
 
 GRADIENT_STEP_M = 1e-3
 """Step [m] of the central differences used for the rate gradient."""
-
-FloatArray = NDArray[np.float64]
 
 
 @dataclass
