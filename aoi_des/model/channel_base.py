@@ -149,17 +149,10 @@ def plane_coordinates(uav_m: ArrayLike, bs_m: ArrayLike) -> tuple[FloatArray, Fl
 
 
 def distance_m(uav_m: ArrayLike, bs_m: ArrayLike) -> Any:
-    """3-D distance ``d_{UAV,BS}`` between the UAV and the BS antenna.
+    """3-D distance ``d_{UAV,BS}`` [m] between the UAV and the BS antenna.
 
-    Parameters
-    ----------
-    uav_m, bs_m
-        As in :func:`plane_coordinates`.
-
-    Returns
-    -------
-    numpy.ndarray, shape (...)
-        Distance [m].
+    Positions ``uav_m`` and ``bs_m`` [m] as in :func:`plane_coordinates`; the
+    result has their broadcast shape ``(...)``.
 
     References
     ----------
@@ -170,19 +163,10 @@ def distance_m(uav_m: ArrayLike, bs_m: ArrayLike) -> Any:
 
 
 def horizontal_distance_m(uav_m: ArrayLike, bs_m: ArrayLike) -> Any:
-    """Horizontal (ground-projected) distance between the UAV and the BS.
+    """Horizontal (ground-projected) distance [m] between the UAV and the BS.
 
-    This is ``d_2D`` of 3GPP TR 36.777 [2].
-
-    Parameters
-    ----------
-    uav_m, bs_m
-        As in :func:`plane_coordinates`.
-
-    Returns
-    -------
-    numpy.ndarray, shape (...)
-        Horizontal distance [m].
+    This is ``d_2D`` of 3GPP TR 36.777 [2]; arguments and result as in
+    :func:`distance_m`.
     """
     return scalar_or_array(plane_coordinates(uav_m, bs_m)[0])
 
@@ -203,19 +187,10 @@ def plane_elevation_deg_scalar(horizontal_m: float, offset_m: float) -> float:
 def elevation_deg(uav_m: ArrayLike, bs_m: ArrayLike) -> Any:
     """Elevation angle of the UAV seen from the BS antenna, in degrees.
 
-    ``phi = asin((z_uav - z_bs) / d)``, negative when the UAV is below the
-    antenna.
-
-    Parameters
-    ----------
-    uav_m, bs_m
-        As in :func:`plane_coordinates`.
-
-    Returns
-    -------
-    numpy.ndarray, shape (...)
-        Elevation angle [deg] in ``[-90, 90]``; 0 where the UAV is at the
-        antenna (``d = 0``, where the angle is undefined).
+    ``phi = asin((z_uav - z_bs) / d)`` [deg] in ``[-90, 90]``, negative when
+    the UAV is below the antenna and 0 where it is at the antenna (``d = 0``,
+    where the angle is undefined). Arguments and result shape as in
+    :func:`distance_m`.
 
     Notes
     -----
