@@ -70,19 +70,11 @@ def received_power_dbm_scalar(tx_power_dbm: float, pathloss_db: float) -> float:
 
 
 def snr_db(received_power_dbm: ArrayLike, noise_dbm: ArrayLike) -> Any:
-    """Signal-to-noise ratio ``gamma = P_R / sigma^2``, in dB.
+    """Signal-to-noise ratio ``gamma = P_R / sigma^2`` in dB: ``P_R - sigma^2`` [dB].
 
-    Parameters
-    ----------
-    received_power_dbm : array_like
-        Received power ``P_R`` [dBm].
-    noise_dbm : array_like
-        Noise power ``sigma^2`` over the subchannel [dBm].
-
-    Returns
-    -------
-    numpy.ndarray
-        SNR [dB].
+    ``received_power_dbm`` is the received power ``P_R`` and ``noise_dbm`` the
+    noise power ``sigma^2`` over the subchannel, both [dBm]; they broadcast,
+    and the result is a numpy array of their shape.
 
     References
     ----------
