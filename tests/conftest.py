@@ -9,7 +9,7 @@
   Fig. 1 tests and others share the results).
 * ``bad_scenario``: the table of bad scenario files (one per way of getting
   a scenario wrong), written into ``tmp_path``; used both by the Python API
-  tests (tests/test_scenario.py) and by the CLI tests (tests/test_cli.py), so
+  tests (tests/config/test_scenario.py) and by the CLI tests (tests/cli/test_cli.py), so
   that every case is checked through both.
 """
 

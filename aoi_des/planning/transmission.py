@@ -179,7 +179,7 @@ def transmission_profile(
 
     The slot loop is written out once here for arrays and once in
     :func:`transmission_profile_scalar` for floats, with the same arithmetic;
-    ``tests/test_cycle.py`` checks that the two agree.
+    ``tests/planning/test_cycle.py`` checks that the two agree.
     """
     starts = np.atleast_2d(np.asarray(starts_m, dtype=float))
     K = starts.shape[0]

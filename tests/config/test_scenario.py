@@ -6,7 +6,7 @@
   dataclasses, ``to_dict`` round trips.
 * Bad input: the table ``BAD_CASES`` of tests/conftest.py (one bad file per
   way of getting a scenario wrong, also run through the CLI in
-  tests/test_cli.py); each error is one line that names the field and the
+  tests/cli/test_cli.py); each error is one line that names the field and the
   value.
 """
 
@@ -84,7 +84,7 @@ def test_bundled_scenarios_load(paper: Scenario, uma_av: Scenario) -> None:
 def test_bundled_scenarios_load_from_a_built_wheel(tmp_path: Path) -> None:
     """The wheel carries scenarios/ as aoi_des/scenarios; load them from an unpacked wheel."""
     pytest.importorskip("hatchling")
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     out = tmp_path / "wheel"
     r = subprocess.run(
         [sys.executable, "-m", "pip", "wheel", str(root), "--no-deps", "--no-build-isolation",

@@ -4,7 +4,7 @@ An independent re-derivation of the formulas of ``aoi_des/model/channel.py``
 and ``aoi_des/model/tr36777.py``, written from the sources in plain ``math``
 (one position at a time, the table rows as explicit if/else branches, the
 elevation as ``asin`` like the paper) and sharing no code with the package.
-``tests/test_channel.py`` reads the CSV and compares the package against it.
+``tests/model/test_channel.py`` reads the CSV and compares the package against it.
 
 Sources
 -------

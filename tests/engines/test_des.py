@@ -10,7 +10,7 @@ Kinds, as named in STYLE.md:
   bookkeeping vs the pure AoI math of aoi_des.aoi;
 * hypothesis properties on random synthetic plans.
 
-Closed-form theory and Monte Carlo agreement tests are in test_montecarlo.py.
+Closed-form theory and Monte Carlo agreement tests are in tests/experiments/test_montecarlo.py.
 """
 
 from __future__ import annotations

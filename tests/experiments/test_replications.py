@@ -5,7 +5,7 @@ and replication rule, the two give the same replications, means, interval
 bounds and paired differences bit for bit (not merely close), with a fixed
 count and with a precision target (the same stopping point). And the
 driver's output does not depend on the worker count, the chunk size or on
-being interrupted and resumed (the latter in tests/test_store.py).
+being interrupted and resumed (the latter in tests/experiments/test_store.py).
 """
 
 from __future__ import annotations

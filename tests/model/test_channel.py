@@ -37,7 +37,7 @@ from aoi_des.model.channel import (
     make_channel,
 )
 
-REFERENCE_CSV = Path(__file__).parent / "data" / "channel_reference.csv"
+REFERENCE_CSV = Path(__file__).resolve().parents[1] / "data" / "channel_reference.csv"
 GROUND_BS = np.array([0.0, 0.0, 0.0])
 
 

@@ -290,7 +290,7 @@ def test_paper_scenario_first_cycles_exact_timeline(paper: Scenario) -> None:
         assert c is not None
         check_cycle_timeline(paper, c, x0)
     # Task A: the flight to the point above the target takes 953 slots (see
-    # tests/test_geometry.py) and 4 attempts reach p_th = 0.99 at 25 m.
+    # tests/model/test_geometry.py) and 4 attempts reach p_th = 0.99 at 25 m.
     c = cy.optimize_cycle(paper, 0, x0, 0, 0.0)
     assert (c.flight_slots, c.attempts, c.generation_slot) == (953, 4, 961)
     assert c.sensing_distance_m == pytest.approx(25.0, abs=1e-9)
