@@ -362,10 +362,9 @@ def optimize_cycle_paper(
 
     Parameters
     ----------
-    scenario, task, start_m, start_slot, previous_generation
-        As in :func:`optimize_cycle`.
-    cache : TransmissionCache, optional
-        Shared by the transmission flights of the iterations.
+    scenario, task, start_m, start_slot, previous_generation, cache
+        As in :func:`optimize_cycle`; the transmission flights of all the
+        iterations share the cache.
 
     Returns
     -------
@@ -419,12 +418,11 @@ def optimize_cycle_threshold(
 
     Parameters
     ----------
-    scenario, task, start_m, start_slot, previous_generation
-        As in :func:`optimize_cycle`.
+    scenario, task, start_m, start_slot, previous_generation, cache
+        As in :func:`optimize_cycle`; the transmission flights of all the
+        candidates share the cache.
     patience : int
         Attempts counts tried without improvement before stopping.
-    cache : TransmissionCache, optional
-        Shared by the transmission flights of the candidates.
 
     Returns
     -------
