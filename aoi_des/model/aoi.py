@@ -62,6 +62,7 @@ References
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from typing import Literal
 
 import numpy as np
@@ -100,10 +101,7 @@ __all__ = [
 # Sample paths
 # --------------------------------------------------------------------------- #
 def total_aoi_sample_path(
-    generation: ArrayLike,
-    delivery: ArrayLike,
-    success: ArrayLike,
-    horizon: int,
+    generation: ArrayLike, delivery: ArrayLike, success: ArrayLike, horizon: int,
     initial_age: int = 0,
 ) -> int:
     """Total AoI ``sum_{t=1}^{T} A(t)`` of one task for one realisation (eq. (10)).
@@ -136,31 +134,36 @@ def total_aoi_sample_path(
     .. [1] Zhang et al., eq. (10) and the definition of ``A_n^T`` below it.
     """
     g, d, s, T, a0 = sample_args(generation, delivery, success, horizon, initial_age)
-    G = -a0
     total = T * (T + 1) // 2 + a0 * T
-    k = n_delivered(d, T)
-    for gi, di, si in zip(g[:k].tolist(), d[:k].tolist(), s[:k].tolist(), strict=True):
-        if si:
-            total -= (gi - G) * (T - di + 1)
-            G = gi
+    for di, g_prev, gi in _successful_deliveries(g, d, s, T, a0):
+        total -= (gi - g_prev) * (T - di + 1)
     return int(total)
 
 
+def _successful_deliveries(
+    g: IntArray, d: IntArray, s: np.ndarray, T: int, a0: int
+) -> Iterator[tuple[int, int, int]]:
+    """``(d_i, G before d_i, g_i)`` of each successful delivery ``d_i <= T``, in order.
+
+    Python ints, so that the sums over them are exact.
+    """
+    G = -a0
+    k = n_delivered(d, T)
+    for gi, di, si in zip(g[:k].tolist(), d[:k].tolist(), s[:k].tolist(), strict=True):
+        if si:
+            yield di, G, gi
+            G = gi
+
+
 def total_aoi_sample_paths(
-    generation: ArrayLike,
-    delivery: ArrayLike,
-    success_matrix: ArrayLike,
-    horizon: int,
+    generation: ArrayLike, delivery: ArrayLike, success_matrix: ArrayLike, horizon: int,
     initial_age: int = 0,
 ) -> IntArray:
     """Total AoI of one task for many realisations at once (eq. (10)).
 
-    Parameters
-    ----------
-    generation, delivery, horizon, initial_age
-        As in :func:`total_aoi_sample_path`.
-    success_matrix : array_like of bool, shape (R, n)
-        ``success_matrix[r, i]``: whether update ``i`` succeeded in replication ``r``.
+    Arguments as in :func:`total_aoi_sample_path`, with ``success_matrix``
+    (array_like of bool, shape (R, n)) in place of ``success``:
+    ``success_matrix[r, i]`` is whether update ``i`` succeeded in replication ``r``.
 
     Returns
     -------
@@ -187,10 +190,7 @@ def total_aoi_sample_paths(
 
 
 def peak_aoi_sample_path(
-    generation: ArrayLike,
-    delivery: ArrayLike,
-    success: ArrayLike,
-    horizon: int,
+    generation: ArrayLike, delivery: ArrayLike, success: ArrayLike, horizon: int,
     initial_age: int = 0,
 ) -> int:
     """Peak AoI ``max_{1<=t<=T} A(t)`` of one task for one realisation.
@@ -218,18 +218,14 @@ def peak_aoi_sample_path(
     g, d, s, T, a0 = sample_args(generation, delivery, success, horizon, initial_age,
                                  min_horizon=1)
     G = -a0
-    peak: int | None = None
-    k = n_delivered(d, T)
-    for gi, di, si in zip(g[:k].tolist(), d[:k].tolist(), s[:k].tolist(), strict=True):
-        if si:
-            # A(d_i - 1) = d_i - 1 - G; with two deliveries in one slot the second
-            # candidate uses a fresher G and is therefore never the larger one.
-            if di - 1 >= 1:
-                cand = di - 1 - G
-                peak = cand if peak is None else max(peak, cand)
-            G = gi
-    cand = T - G
-    return int(cand if peak is None else max(peak, cand))
+    candidates = []
+    for di, g_prev, gi in _successful_deliveries(g, d, s, T, a0):
+        # A(d_i - 1) = d_i - 1 - g_prev; with two deliveries in one slot the
+        # second candidate uses a fresher g_prev and is never the larger one.
+        if di - 1 >= 1:
+            candidates.append(di - 1 - g_prev)
+        G = gi
+    return int(max([*candidates, T - G]))
 
 
 def average_aoi(total: ArrayLike, horizon: int) -> float | FloatArray:
@@ -253,18 +249,12 @@ def average_aoi(total: ArrayLike, horizon: int) -> float | FloatArray:
 
 
 def aoi_path_sample(
-    generation: ArrayLike,
-    delivery: ArrayLike,
-    success: ArrayLike,
-    horizon: int,
+    generation: ArrayLike, delivery: ArrayLike, success: ArrayLike, horizon: int,
     initial_age: int = 0,
 ) -> IntArray:
     """Age ``A(t)`` of one realisation for ``t = 1, ..., T`` (for plots).
 
-    Parameters
-    ----------
-    generation, delivery, success, horizon, initial_age
-        As in :func:`total_aoi_sample_path`.
+    Arguments as in :func:`total_aoi_sample_path`, which sums this path over ``t``.
 
     Returns
     -------
@@ -284,18 +274,14 @@ def aoi_path_sample(
 
 
 def aoi_path_expected(
-    generation: ArrayLike,
-    delivery: ArrayLike,
-    probability: ArrayLike,
-    horizon: int,
+    generation: ArrayLike, delivery: ArrayLike, probability: ArrayLike, horizon: int,
     initial_age: float = 0,
 ) -> FloatArray:
     """Expected age ``E[A(t)]`` for ``t = 1, ..., T`` (eq. (10), for plots).
 
-    Parameters
-    ----------
-    generation, delivery, probability, horizon, initial_age
-        As in :func:`expected_total_aoi_exact`.
+    The mean of :func:`aoi_path_sample` over the successes of the updates:
+    ``E[G]`` follows the recursion of :func:`expected_total_aoi_exact`, whose
+    arguments this function takes.
 
     Returns
     -------
@@ -318,10 +304,7 @@ def aoi_path_expected(
 # Expected total AoI
 # --------------------------------------------------------------------------- #
 def expected_total_aoi_exact(
-    generation: ArrayLike,
-    delivery: ArrayLike,
-    probability: ArrayLike,
-    horizon: int,
+    generation: ArrayLike, delivery: ArrayLike, probability: ArrayLike, horizon: int,
     initial_age: float = 0,
 ) -> float:
     """Exact expected total AoI ``E[sum_{t=1}^{T} A(t)]`` of one task (eq. (10)).
@@ -340,14 +323,11 @@ def expected_total_aoi_exact(
 
     Parameters
     ----------
-    generation, delivery : array_like of int, shape (n,)
-        As in :func:`total_aoi_sample_path` [slot].
+    generation, delivery, horizon, initial_age
+        As in :func:`total_aoi_sample_path` [slots]; ``initial_age`` may be
+        fractional (a float).
     probability : array_like of float, shape (n,)
         Success probability ``P_i`` of each update, in [0, 1].
-    horizon : int
-        ``T`` [slots], ``>= 0``.
-    initial_age : float, optional
-        ``A(0) = a0`` [slots], ``>= 0``.
 
     Returns
     -------
@@ -368,10 +348,7 @@ def expected_total_aoi_exact(
 
 
 def expected_total_aoi_approx(
-    generation: ArrayLike,
-    delivery: ArrayLike,
-    probability: ArrayLike,
-    horizon: int,
+    generation: ArrayLike, delivery: ArrayLike, probability: ArrayLike, horizon: int,
     initial_age: float = 0,
 ) -> float:
     """Expected total AoI under the paper's ``P ~ 1`` approximation (Subproblem 1).
@@ -393,10 +370,7 @@ def expected_total_aoi_approx(
     is an upper bound on the expected total AoI (pessimistic), with equality
     when every ``P = 1`` (and, for one update, always).
 
-    Parameters
-    ----------
-    generation, delivery, probability, horizon, initial_age
-        As in :func:`expected_total_aoi_exact`.
+    Arguments as in :func:`expected_total_aoi_exact`.
 
     Returns
     -------
@@ -415,11 +389,8 @@ def expected_total_aoi_approx(
 
 
 def aoi_gain(
-    generation: ArrayLike,
-    previous_generation: ArrayLike,
-    probability: ArrayLike,
-    delivery: ArrayLike,
-    horizon: int,
+    generation: ArrayLike, previous_generation: ArrayLike, probability: ArrayLike,
+    delivery: ArrayLike, horizon: int,
 ) -> float | FloatArray:
     """AoI gain of an update, ``P (g_i - g_{i-1}) (T - d_i + 1)`` (Section III of [1]).
 
@@ -461,11 +432,8 @@ def aoi_gain(
 
 
 def expected_aoi_reduction(
-    generation: ArrayLike,
-    expected_previous_generation: ArrayLike,
-    probability: ArrayLike,
-    delivery: ArrayLike,
-    horizon: int,
+    generation: ArrayLike, expected_previous_generation: ArrayLike, probability: ArrayLike,
+    delivery: ArrayLike, horizon: int,
 ) -> float | FloatArray:
     """Exact reduction of the expected total AoI by one update.
 
@@ -485,7 +453,7 @@ def expected_aoi_reduction(
     Returns
     -------
     float or ndarray
-        Reduction [slots]; an array when the inputs broadcast to one.
+        Reduction [slots]; an array or a float as for :func:`aoi_gain`.
 
     References
     ----------
@@ -525,13 +493,8 @@ def _reduction(
 
 
 def per_task_expected_total_aoi(
-    task: ArrayLike,
-    generation: ArrayLike,
-    delivery: ArrayLike,
-    probability: ArrayLike,
-    n_tasks: int,
-    horizon: int,
-    initial_age: ArrayLike = 0,
+    task: ArrayLike, generation: ArrayLike, delivery: ArrayLike, probability: ArrayLike,
+    n_tasks: int, horizon: int, initial_age: ArrayLike = 0,
     method: Literal["exact", "approx"] = "exact",
 ) -> FloatArray:
     """Expected total AoI of each of ``n_tasks`` tasks (the terms of eq. (11)).
