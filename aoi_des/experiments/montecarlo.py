@@ -89,8 +89,12 @@ class _MemorySink:
         raise error
 
     def result(self, key: Any) -> ChunkResult:
-        """Every chunk of a job joined in index order (exactly its stopping point's rows)."""
-        return ChunkResult.concat(self.chunks[key])
+        """Every chunk of a job joined in index order (exactly its stopping point's rows).
+
+        The chunks are released as they are joined, so at most one job's
+        records exist twice at a time.
+        """
+        return ChunkResult.concat(self.chunks.pop(key))
 
 
 @dataclass(frozen=True)
