@@ -1,0 +1,1 @@
+"""The command line, ``aoi-des``: a thin layer over the public API (see :mod:`aoi_des.cli.main`)."""

@@ -65,21 +65,57 @@ from aoi_des.planning.schedule import Plan
 __all__ = ["SimulationResult", "replication_rule", "simulate"]
 
 
+_COLUMNS = ("replication", "total_aoi", "task_aoi", "peak_aoi", "attempted", "successful",
+            "delivered")
+
+
 class _MemorySink:
-    """Keeps the chunks of every policy in memory (the driver's sink for ``simulate``)."""
+    """Keeps every policy's records in memory (the driver's sink for ``simulate``).
+
+    Each job's columns are allocated for its checkpoint (:meth:`reserve`)
+    and each chunk is written into them at its indices: no chunk list and
+    no copy when the run ends (a sequential run's columns grow once per
+    checkpoint).
+    """
 
     def __init__(self) -> None:
-        self.chunks: dict[Any, list[ChunkResult]] = {}
+        self.columns: dict[Any, dict[str, np.ndarray]] = {}
+        self.capacity: dict[Any, int] = {}
+        self.traces: dict[Any, dict[int, Any]] = {}
+        self.engine: dict[Any, str] = {}
         self.stopped: dict[Any, tuple[int, bool]] = {}
 
+    def _allocate(self, key: Any, n: int, like: ChunkResult) -> dict[str, np.ndarray]:
+        """Columns of ``n`` rows for a job (the shapes of ``like``), keeping what they hold."""
+        old = self.columns.get(key)
+        new = {c: np.zeros((n, *getattr(like, c).shape[1:]), dtype=getattr(like, c).dtype)
+               for c in _COLUMNS}
+        if old is not None:
+            have = len(old["replication"])
+            for c in _COLUMNS:
+                new[c][:have] = old[c]
+        self.columns[key] = new
+        return new
+
+    def reserve(self, jobs: Sequence[Job], replications: int) -> None:
+        for j in jobs:
+            self.capacity[j.key] = max(replications, self.capacity.get(j.key, 0))
+
     def add(self, job: Job, chunk: ChunkResult) -> None:
-        self.chunks.setdefault(job.key, []).append(chunk)
+        a, b = int(chunk.replication[0]), int(chunk.replication[-1]) + 1
+        cols = self.columns.get(job.key)
+        if cols is None or len(cols["replication"]) < b:
+            cols = self._allocate(job.key, max(b, self.capacity.get(job.key, 0)), chunk)
+        for c in _COLUMNS:
+            cols[c][a:b] = getattr(chunk, c)
+        self.engine[job.key] = chunk.engine
+        if chunk.traces is not None:
+            self.traces.setdefault(job.key, {}).update(zip(range(a, b), chunk.traces,
+                                                           strict=True))
 
     def totals(self, job: Job, stop: int) -> np.ndarray:
-        parts = sorted(self.chunks.get(job.key, []), key=lambda c: int(c.replication[0]))
-        if not parts:
-            return np.zeros(0, dtype=np.int64)
-        return np.concatenate([c.total_aoi for c in parts])[:stop]
+        cols = self.columns.get(job.key) or {}
+        return cols["total_aoi"][:stop] if cols else np.zeros(0, dtype=np.int64)
 
     def finish(self, jobs: Sequence[Job], replications: int, target_met: bool) -> None:
         for j in jobs:
@@ -89,12 +125,13 @@ class _MemorySink:
         raise error
 
     def result(self, key: Any) -> ChunkResult:
-        """Every chunk of a job joined in index order (exactly its stopping point's rows).
-
-        The chunks are released as they are joined, so at most one job's
-        records exist twice at a time.
-        """
-        return ChunkResult.concat(self.chunks.pop(key))
+        """A job's records, replications ``0..n-1`` of its stopping point (views, no copy)."""
+        n = self.stopped[key][0]
+        cols = self.columns.pop(key)
+        traces = self.traces.pop(key, None)
+        return ChunkResult(**{c: cols[c][:n] for c in _COLUMNS if c != "replication"},
+                           replication=cols["replication"][:n], engine=self.engine.get(key, ""),
+                           traces=None if traces is None else tuple(traces[r] for r in range(n)))
 
 
 @dataclass(frozen=True)

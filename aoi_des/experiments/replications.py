@@ -22,7 +22,9 @@ and is timed. Then every round cuts the missing work ``W`` (seconds, from
 the measured seconds per replication of each job) into chunks of
 ``clip(W / (4 workers), chunk_min_s, chunk_target_s)`` seconds -- at least
 four chunks per worker when there is enough work, long enough for the
-dispatch overhead to stay small. Work estimated below :data:`SERIAL_BELOW_S`
+dispatch overhead to stay small; a vectorized chunk also holds at most
+:data:`MAX_CHUNK_DRAWS` uniforms, so the engine's working memory does not
+grow with the run. Work estimated below :data:`SERIAL_BELOW_S`
 runs in-process: starting worker processes would cost more. An explicit
 ``chunk_size`` replaces both the pilot and the rule. None of this affects
 the results: replication ``r`` depends only on ``(seed, r)``.
@@ -56,6 +58,9 @@ PILOT = {"vectorized": 1000, "des": 4}
 SERIAL_BELOW_S = 0.3
 #: Each round aims at this many chunks per worker.
 CHUNKS_PER_WORKER = 4
+#: Most sensing uniforms one vectorized chunk holds (32 MiB of float64): the
+#: engine's working memory grows with the chunk, not with the run.
+MAX_CHUNK_DRAWS = 2**22
 
 
 @dataclass
@@ -92,6 +97,9 @@ class Job:
 
 class Sink(Protocol):
     """Where the driver hands its records (see :class:`aoi_des.experiments.montecarlo`)."""
+
+    def reserve(self, jobs: Sequence[Job], replications: int) -> None:
+        """The group of ``jobs`` will hold replications ``0..replications-1`` (a checkpoint)."""
 
     def add(self, job: Job, chunk: ChunkResult) -> None:
         """Keep one chunk of records."""
@@ -201,6 +209,7 @@ class _Driver:
             if done:
                 self.sink.finish(members, n, met)
             else:
+                self.sink.reserve(members, n)
                 self.groups[g] = _Group(members, n)
 
     def _missing(self, job: Job, target: int) -> list[int]:
@@ -257,6 +266,9 @@ class _Driver:
             else:
                 size = max(1, math.ceil(chunk_s / max(job.seconds_per_replication or 0.0,
                                                        1e-9)))
+                if isinstance(job.work, CompiledPlan) and job.work.n_draws:
+                    size = min(size, max(PILOT["vectorized"],
+                                         MAX_CHUNK_DRAWS // job.work.n_draws))
             for a, b in _runs(m):
                 tasks.extend((job, s, min(b, s + size)) for s in range(a, b, size))
         return tasks, seconds
@@ -295,6 +307,7 @@ class _Driver:
                 del self.groups[g]
             else:
                 grp.target = nxt
+                self.sink.reserve(grp.jobs, nxt)
         if self.progress is not None:
             self.progress.set_total(self.record.replications_run + sum(
                 len(self._missing(j, g.target)) for g in self.groups.values() for j in g.jobs))

@@ -129,6 +129,9 @@ class _StoreSink:
     def __init__(self, store: CampaignStore) -> None:
         self.store = store
 
+    def reserve(self, jobs: Sequence[Job], replications: int) -> None:
+        """Nothing to prepare: rows are inserted as chunks arrive."""
+
     def add(self, job: Job, chunk: ChunkResult) -> None:
         self.store.add_chunk(*_pair(job), chunk)
 

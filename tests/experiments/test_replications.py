@@ -91,6 +91,9 @@ class _Sink:
         self.rows: dict[Any, list[Any]] = {}
         self.stopped: dict[Any, int] = {}
 
+    def reserve(self, jobs: Any, replications: int) -> None:
+        self.reserved = replications
+
     def add(self, job: rp.Job, chunk: Any) -> None:
         self.rows.setdefault(job.key, []).append(chunk)
 
