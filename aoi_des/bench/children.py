@@ -2,16 +2,9 @@
 
 ::
 
-    python -m aoi_des.bench.children busy ITERATIONS
     python -m aoi_des.bench.children engine PLAN_FILE REPLICATIONS
     python -m aoi_des.bench.children memory PLAN_FILE REPLICATIONS ENGINE
 
-``busy``
-    A pure-Python busy loop of ``ITERATIONS`` iterations (the machine's raw
-    scaling of ``parallel_speedup``). Prints ``ready``, reads a wall time
-    (``time.time()``) from stdin, starts at that instant and prints the
-    loop's duration [s]. The loop touches nothing but two integers, so the
-    modules loaded with the package do not enter its working set.
 ``engine``
     Loads the pickled plan, warms up with 20 SimPy replications, prints
     ``ready``, waits for ``go`` on stdin, runs ``REPLICATIONS`` replications
@@ -23,11 +16,11 @@
     after [bytes], the size of the result table [bytes] and the replication
     count (``memory_per_replication``).
 
-The parent side of each protocol is :mod:`aoi_des.bench.processes`. The
-children import the package (``python -m`` imports the parents of the
-module), so their interpreter starts in about a second instead of the few
-milliseconds of a bare ``python -S``; the busy loop and the engine run
-therefore start on a signal sent once every child is ready.
+The parent side of each protocol is :mod:`aoi_des.bench.processes`; the
+busy loop of ``parallel_speedup`` is :mod:`aoi_des.bench.busy`. These
+children import the package's engines, so their interpreter starts in
+about a second; the engine runs therefore start on a signal sent once every
+child is ready.
 """
 
 from __future__ import annotations
@@ -51,24 +44,13 @@ try:
 except ImportError:  # pragma: no cover - not on Unix
     resource = None  # type: ignore[assignment]
 
-__all__ = ["busy", "main", "peak_rss_bytes"]
+__all__ = ["main", "peak_rss_bytes"]
 
 
 def _ready() -> str:
     """Say ``ready`` on stdout; the parent's answer (one line of stdin)."""
     print("ready", flush=True)
     return sys.stdin.readline().strip()
-
-
-def busy(iterations: int) -> float:
-    """The busy loop: wait for the start time on stdin; the loop's duration [s]."""
-    start_at = float(_ready())
-    time.sleep(max(0.0, start_at - time.time()))
-    t = time.perf_counter()
-    x = 0
-    for i in range(iterations):
-        x += i * i
-    return time.perf_counter() - t
 
 
 def _load_plan(path: Path) -> Plan:
@@ -116,8 +98,6 @@ def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="python -m aoi_des.bench.children",
                                  description="child processes of the benchmark suite")
     sub = ap.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("busy", help="pure-Python busy loop started at a wall time read on stdin")
-    p.add_argument("iterations", type=int)
     p = sub.add_parser("engine", help="SimPy replications of a pickled plan, after 'go'")
     p.add_argument("plan_file", type=Path)
     p.add_argument("replications", type=int)
@@ -131,9 +111,7 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one child; its result goes to stdout (seconds, or a JSON line)."""
     args = _parser().parse_args(argv)
-    if args.command == "busy":
-        print(busy(args.iterations), flush=True)
-    elif args.command == "engine":
+    if args.command == "engine":
         print(engine(args.plan_file, args.replications), flush=True)
     else:
         print(json.dumps(memory(args.plan_file, args.replications, args.engine)), flush=True)

@@ -22,16 +22,17 @@ from aoi_des import Plan
 __all__ = ["START_DELAY_S", "busy_loops", "child_command", "engine_processes", "memory_child",
            "plan_file"]
 
-#: The child module (not imported here: running it with ``-m`` must find it unimported).
+#: The child modules (not imported here: running one with ``-m`` must find it unimported).
 CHILDREN = "aoi_des.bench.children"
+BUSY = "aoi_des.bench.busy"
 
 #: Busy loops start this long after the last child said it was ready [s].
 START_DELAY_S = 0.05
 
 
-def child_command(*args: str) -> list[str]:
+def child_command(*args: str, module: str = CHILDREN) -> list[str]:
     """The command line of one child: ``python -m aoi_des.bench.children ARGS...``."""
-    return [sys.executable, "-m", CHILDREN, *args]
+    return [sys.executable, "-m", module, *args]
 
 
 def plan_file(plan: Plan, tmp: Path) -> Path:
@@ -44,13 +45,13 @@ def plan_file(plan: Plan, tmp: Path) -> Path:
 
 
 def _started_together(processes: int, args: tuple[str, ...], signal: Callable[[], str],
-                      what: str) -> float:
+                      what: str, module: str = CHILDREN) -> float:
     """Start ``processes`` identical children, release them at once; the slowest one's seconds.
 
     Each child says ``ready`` when it is up; once all are, each gets the line
     ``signal()`` on stdin and later prints the seconds its work took.
     """
-    procs = [subprocess.Popen(child_command(*args), stdin=subprocess.PIPE,
+    procs = [subprocess.Popen(child_command(*args, module=module), stdin=subprocess.PIPE,
                               stdout=subprocess.PIPE, text=True) for _ in range(processes)]
     try:
         for p in procs:
@@ -82,8 +83,8 @@ def busy_loops(processes: int, iterations: int) -> float:
     The loops start at one wall time, :data:`START_DELAY_S` after every
     child is up.
     """
-    return _started_together(processes, ("busy", str(iterations)),
-                             lambda: repr(time.time() + START_DELAY_S), "busy loop")
+    return _started_together(processes, (str(iterations),),
+                             lambda: repr(time.time() + START_DELAY_S), "busy loop", BUSY)
 
 
 def engine_processes(processes: int, plan_path: Path, replications: int) -> float:

@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from aoi_des.bench import MEASUREMENTS, run_benchmarks
+from aoi_des.bench.suite import MEASUREMENTS, run_benchmarks
 from aoi_des.errors import AoiDesError
 from aoi_des.experiments.output import jsonable
 
@@ -101,7 +101,7 @@ def _summary(result: dict[str, Any]) -> str:
 
 
 def table(result: dict[str, Any]) -> str:
-    """The readable table of a :func:`aoi_des.bench.run_benchmarks` result."""
+    """The readable table of a :func:`aoi_des.bench.suite.run_benchmarks` result."""
     out = [_summary(result), ""]
     for m in result["measurements"]:
         out.append(f"{m['name']}:")

@@ -22,6 +22,7 @@ import io
 import json
 import math
 import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -32,8 +33,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import aoi_des
-from aoi_des import bench
-from aoi_des.bench import timing
+from aoi_des.bench import processes, timing
+from aoi_des.bench import suite as bench
 from aoi_des.bench.processes import child_command
 from aoi_des.cli.bench import table
 from aoi_des.cli.main import main
@@ -154,10 +155,20 @@ def test_record_without_loads_has_no_quiet_ratio() -> None:
 
 
 def test_busy_child_says_ready_then_runs_from_the_start_time_sent() -> None:
-    p = subprocess.run(child_command("busy", "1000"), input="0\n", capture_output=True,
-                       text=True, check=True, timeout=60)
+    p = subprocess.run(child_command("1000", module=processes.BUSY), input="0\n",
+                       capture_output=True, text=True, check=True, timeout=60)
     ready, seconds = p.stdout.split()
     assert ready == "ready" and 0.0 < float(seconds) < 1.0
+
+
+def test_busy_child_imports_no_numerical_library() -> None:
+    # The machine-scaling baseline must not carry the package's working set.
+    code = ("import runpy, sys; sys.argv = ['busy', 'x']; "
+            "import aoi_des.bench.busy; "
+            "print(sorted(m for m in ('numpy', 'scipy', 'pandas', 'simpy') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, timeout=60).stdout
+    assert out.strip() == "[]"
 
 
 def test_unknown_child_is_a_usage_error() -> None:
