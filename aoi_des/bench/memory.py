@@ -51,5 +51,6 @@ def memory_per_replication(plan: Plan, s: Sizes, tmp: Path) -> dict[str, Any]:
         notes=("fresh subprocess per run (simulate, one policy, n_jobs=1, no trace), VmHWM; "
                "the result table itself is measured as result_table_bytes_per_replication "
                "(int64 index, total and per-task totals; int32 peaks and counters; a "
-               "categorical policy); the rest of the peak is the chunk arrays joined while "
-               "the table is built; one run per size (memory is not timing noise)"))
+               "categorical policy); the rest of the peak is the record columns the table is "
+               "built from and one chunk's working memory; one run per size (memory is not "
+               "timing noise)"))
