@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -11,6 +12,7 @@ from aoi_des.cli.arguments import add_cycle_method, add_policy, add_seed, load, 
 from aoi_des.cli.output import SET_FLAGS, print_json
 from aoi_des.engines.chunk import ENGINES
 from aoi_des.engines.links import LINK_MODELS as LINKS
+from aoi_des.experiments.estimators import ESTIMATORS
 
 #: Parameters of :func:`aoi_des.simulate` and the flags that set them.
 FLAGS = {**SET_FLAGS, "policy": "--policy", "cycle_method": "--cycle-method",
@@ -18,7 +20,7 @@ FLAGS = {**SET_FLAGS, "policy": "--policy", "cycle_method": "--cycle-method",
          "engine": "--engine", "link": "--link", "target_rel_halfwidth": "--precision",
          "min_replications": "--min-replications", "max_replications": "--max-replications",
          "confidence": "--confidence", "chunk_size": "--chunk-size", "batch": "--batch",
-         "out": "--out"}
+         "out": "--out", "estimator": "--estimator", "tilt": "--tilt"}
 
 DESCRIPTION = (
     "Plan the scenario with the given policies and simulate the plans over many sampled "
@@ -38,7 +40,37 @@ def run(args: argparse.Namespace, sc: Scenario) -> SimulationResult:
         sc, policy=names, replications=args.replications, seed=args.seed, n_jobs=args.jobs,
         engine=args.engine, link=args.link, target_rel_halfwidth=args.precision,
         min_replications=args.min_replications, max_replications=args.max_replications,
-        chunk_size=args.chunk_size, plans=plans, confidence=args.confidence, batch=args.batch)
+        chunk_size=args.chunk_size, plans=plans, confidence=args.confidence, batch=args.batch,
+        estimator=args.estimator, tilt=args.tilt)
+
+
+def _interval(low: float, high: float, rel: float, confidence: float) -> str:
+    if not (math.isfinite(low) and math.isfinite(high)):
+        return "no interval"
+    return f"{100 * confidence:g}% CI [{low:.6g}, {high:.6g}] (+-{100 * rel:.3f}%)"
+
+
+def _se(dev: float) -> str:
+    return f"{dev:+.2f} SE" if math.isfinite(dev) else "n/a"
+
+
+def _diagnostic(r: Any) -> str:
+    parts = [f"estimator {r.estimator}"]
+    if r.events is not None and math.isfinite(r.events):
+        parts.append(f"{int(r.events)} replications with a failed update")
+    if r.effective_sample_size is not None and math.isfinite(r.effective_sample_size):
+        parts.append(f"effective sample size {r.effective_sample_size:.4g}")
+    return ", ".join(parts)
+
+
+def _target(r: Any, rule: Any) -> str:
+    if not rule.sequential:
+        return ""
+    if r.target_met:
+        return f"; target +-{100 * rule.relative_half_width:g}% met"
+    return (f"; target +-{100 * rule.relative_half_width:g}% NOT met (reached "
+            f"+-{100 * r.relative_half_width:.3g}% at the maximum of {r.replications} "
+            "replications)")
 
 
 def summary_text(sc: Scenario, res: SimulationResult) -> str:
@@ -47,14 +79,24 @@ def summary_text(sc: Scenario, res: SimulationResult) -> str:
              f"link {res.link}, engine {res.engine}, seed {res.seed}, "
              f"{res.runtime_s:.2f} s simulating"]
     for r in res.summary.itertuples(index=False):
-        lines.append(f"  {r.policy:<7} total AoI {r.mean:.6g} slots, {100 * r.confidence:g}% "
-                     f"CI [{r.ci_low:.6g}, {r.ci_high:.6g}] (+-{100 * r.relative_half_width:.3f}"
-                     f"%), {r.replications} replications")
-        lines.append(f"          expected: exact {r.expected_exact:.6g} ({r.dev_exact_se:+.2f} "
-                     f"SE), approx {r.expected_approx:.6g} ({r.dev_approx_se:+.2f} SE)")
+        lines.append(f"  {r.policy:<7} total AoI {r.mean:.6g} slots, "
+                     f"{_interval(r.ci_low, r.ci_high, r.relative_half_width, r.confidence)}, "
+                     f"{r.replications} replications{_target(r, res.rule)}")
+        lines.append(f"          {_diagnostic(r)}")
+        if not r.reliable:
+            lines.append(f"          WARNING: {r.note}")
+        label = "expected" if res.link == "mean" else "expected under the mean link"
+        lines.append(f"          {label}: exact {r.expected_exact:.6g} "
+                     f"({_se(r.dev_exact_se)}), approx {r.expected_approx:.6g} "
+                     f"({_se(r.dev_approx_se)})")
+    if res.link_effect is not None:
+        for r in res.link_effect.itertuples(index=False):
+            lines.append(f"  {r.policy}: {res.link} vs the mean link {r.diff_percent:+.3f}% "
+                         f"[{r.diff_ci_low_percent:+.3f}, {r.diff_ci_high_percent:+.3f}] "
+                         f"(paired, the same sensing outcomes, {r.diff_n} replications)")
     for r in res.paired.itertuples(index=False):
-        lines.append(f"  {r.policy_a} - {r.policy_b}: {r.diff_mean:.6g} slots, "
-                     f"{100 * r.confidence:g}% CI [{r.diff_ci_low:.6g}, {r.diff_ci_high:.6g}] "
+        ci = _interval(r.diff_ci_low, r.diff_ci_high, 0.0, r.confidence).split(" (+-")[0]
+        lines.append(f"  {r.policy_a} - {r.policy_b}: {r.diff_mean:.6g} slots, {ci} "
                      "(paired by replication)")
     return "\n".join(lines)
 
@@ -90,6 +132,13 @@ def _add_replications(p: argparse.ArgumentParser) -> None:
                         "(default --min-replications)")
     p.add_argument("--confidence", type=float, default=0.95, metavar="LEVEL",
                    help="two-sided level of the confidence intervals (default 0.95)")
+    p.add_argument("--estimator", choices=ESTIMATORS, default="auto",
+                   help="naive sampling, importance sampling of the failed updates (mean "
+                        "link), or auto (default): importance sampling when fewer than 100 "
+                        "replications with a failed update are expected")
+    p.add_argument("--tilt", type=float, default=None, metavar="FAILURES",
+                   help="with importance sampling: failed updates per replication under the "
+                        "sampling measure (default 1)")
 
 
 def register(sub: Any, add_common: Callable[..., None]) -> None:

@@ -24,16 +24,24 @@ from typing import Any
 import numpy as np
 
 from aoi_des.engines import des
+from aoi_des.engines.importance import Tilt
 from aoi_des.engines.links import LINK_MODELS, channel_tables
 from aoi_des.engines.records import Trace
 from aoi_des.engines.streams import replication_streams, sensing_uniforms
-from aoi_des.engines.vectorized import BlockTotals, CompiledPlan, compile_plan, simulate_uniforms
+from aoi_des.engines.vectorized import (
+    BlockTotals,
+    CompiledPlan,
+    compile_plan,
+    plan_tilt,
+    simulate_tilted,
+    simulate_uniforms,
+)
 from aoi_des.errors import SimulationError, choice_error
 from aoi_des.model.arrays import IntArray
 from aoi_des.planning.schedule import Plan, check_plan
 
-__all__ = ["ENGINES", "ChunkResult", "check_integer", "check_link", "payload", "resolve_engine",
-           "run_chunk", "simulate_chunk"]
+__all__ = ["ENGINES", "ChunkResult", "check_integer", "check_link", "compiled", "payload",
+           "resolve_engine", "run_chunk", "simulate_chunk"]
 
 ENGINES = ("auto", "des", "vectorized")
 """``auto``: vectorized for the ``mean`` link (without trace), SimPy otherwise."""
@@ -116,6 +124,7 @@ class ChunkResult(BlockTotals):
             raise SimulationError("chunks", [], "needs at least one chunk")
         order = sorted(chunks, key=lambda c: int(c.replication[0]) if len(c) else -1)
         cols = ("replication", "total_aoi", "task_aoi", "peak_aoi", "attempted", "successful",
+                "log_weight",
                 "delivered")
         n = sum(len(c) for c in order)
         out: dict[str, Any] = {}
@@ -134,30 +143,37 @@ class ChunkResult(BlockTotals):
         return cls(**out, engine=order[0].engine, traces=traces)
 
 
-def _vectorized_chunk(cp: CompiledPlan, seed: int, start: int, stop: int) -> ChunkResult:
-    b = simulate_uniforms(cp, sensing_uniforms(seed, start, stop, cp.n_draws))
+def _vectorized_chunk(cp: CompiledPlan, seed: int, start: int, stop: int,
+                      tilt: Tilt | None = None) -> ChunkResult:
+    if tilt is None:
+        b = simulate_uniforms(cp, sensing_uniforms(seed, start, stop, cp.n_draws))
+    else:
+        b = simulate_tilted(cp, tilt, sensing_uniforms(seed, start, stop, tilt.n_cycles))
     return ChunkResult(b.total_aoi, b.task_aoi, b.peak_aoi, b.attempted, b.successful,
-                       b.delivered, np.arange(start, stop, dtype=np.int64), "vectorized")
+                       b.delivered, b.log_weight, np.arange(start, stop, dtype=np.int64),
+                       "vectorized")
 
 
-def _des_chunk(plan: Plan, seed: int, start: int, stop: int, link: str, trace: bool
-               ) -> ChunkResult:
+def _des_chunk(plan: Plan, seed: int, start: int, stop: int, link: str, trace: bool,
+               tilt: Tilt | None = None) -> ChunkResult:
     tables = channel_tables(plan) if link != "mean" else None
     R, N = stop - start, plan.scenario.n_tasks
     total = np.empty(R, dtype=np.int64)
     task = np.empty((R, N), dtype=np.int64)
     peak = np.empty((R, N), dtype=np.int64)
     counts = np.empty((3, R), dtype=np.int64)
+    log_w = np.empty(R)
     traces: list[Trace] = []
     for k, r in enumerate(range(start, stop)):
         sensing, chan = replication_streams(seed, r)
         res = des.simulate_replication(plan, sensing, chan, link=link, trace=trace,
-                                       tables=tables, checked=True)
+                                       tables=tables, checked=True, tilt=tilt)
         total[k], task[k], peak[k] = res.total_aoi, res.task_aoi, res.peak_aoi
         counts[:, k] = (res.attempted, res.successful, res.delivered)
+        log_w[k] = res.log_weight
         if res.trace is not None:
             traces.append(res.trace)
-    return ChunkResult(total, task, peak, counts[0], counts[1], counts[2],
+    return ChunkResult(total, task, peak, counts[0], counts[1], counts[2], log_w,
                        np.arange(start, stop, dtype=np.int64), "des",
                        tuple(traces) if trace else None)
 
@@ -175,18 +191,28 @@ def payload(plan: Plan, engine: str, link: str) -> Plan | CompiledPlan:
 
 
 def run_chunk(work: Plan | CompiledPlan, seed: int, start: int, stop: int, link: str,
-              engine: str, trace: bool = False) -> ChunkResult:
-    """Replications ``start..stop-1`` of a :func:`payload` (checked arguments; worker side)."""
+              engine: str, trace: bool = False, tilt: Tilt | None = None) -> ChunkResult:
+    """Replications ``start..stop-1`` of a :func:`payload` (checked arguments; worker side).
+
+    With ``tilt``, the updates' failures are importance-sampled
+    (:mod:`aoi_des.engines.importance`) and each row carries its log-weight.
+    """
     if engine == "vectorized":
         cp = work if isinstance(work, CompiledPlan) else compile_plan(work)
-        return _vectorized_chunk(cp, seed, start, stop)
+        return _vectorized_chunk(cp, seed, start, stop, tilt)
     if isinstance(work, CompiledPlan):
         raise SimulationError("engine", engine, "needs the plan, not its compiled arrays")
-    return _des_chunk(work, seed, start, stop, link, trace)
+    return _des_chunk(work, seed, start, stop, link, trace, tilt)
+
+
+def compiled(work: Plan | CompiledPlan) -> CompiledPlan:
+    """The compiled arrays of a payload (the plan's executed cycles)."""
+    return work if isinstance(work, CompiledPlan) else compile_plan(work)
 
 
 def simulate_chunk(plan: Plan, seed: int, start: int, stop: int, link: str = "mean",
-                   engine: str = "auto", trace: bool = False) -> ChunkResult:
+                   engine: str = "auto", trace: bool = False,
+                   tilt: Tilt | float | None = None) -> ChunkResult:
     """Simulate replications ``start..stop-1`` of a plan (the low-level chunk API).
 
     Parameters
@@ -203,6 +229,10 @@ def simulate_chunk(plan: Plan, seed: int, start: int, stop: int, link: str = "me
         See :func:`resolve_engine`.
     trace : bool
         Keep each replication's :class:`~aoi_des.engines.records.Trace` (SimPy only).
+    tilt : Tilt or float, optional
+        Importance sampling of failed updates (mean link): a
+        :class:`~aoi_des.engines.importance.Tilt`, or the expected failures
+        per replication of the automatic one.
 
     Returns
     -------
@@ -218,4 +248,9 @@ def simulate_chunk(plan: Plan, seed: int, start: int, stop: int, link: str = "me
     start = check_integer("start", start, minimum=0)
     stop = check_integer("stop", stop, minimum=start)
     eng = resolve_engine(engine, link, trace)
-    return run_chunk(payload(plan, eng, link), seed, start, stop, link, eng, bool(trace))
+    work = payload(plan, eng, link)
+    if tilt is not None and link != "mean":
+        raise SimulationError("link", link, "importance sampling needs the 'mean' link")
+    if tilt is not None and not isinstance(tilt, Tilt):
+        tilt = plan_tilt(compiled(work), tilt)
+    return run_chunk(work, seed, start, stop, link, eng, bool(trace), tilt)

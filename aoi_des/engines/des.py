@@ -78,6 +78,7 @@ import numpy as np
 import simpy
 from numpy.typing import NDArray
 
+from aoi_des.engines.importance import Tilt
 from aoi_des.engines.links import LINK_MODELS, BlockFadingLink, CycleChannel, MeanLink, make_link
 from aoi_des.engines.records import ReplicationResult, Trace, TraceEvent
 from aoi_des.errors import SimulationError, choice_error
@@ -86,7 +87,7 @@ from aoi_des.planning.schedule import check_plan
 if TYPE_CHECKING:
     from aoi_des.planning.schedule import Cycle, Plan
 
-__all__ = ["HORIZON_PRIORITY", "SAMPLE_PRIORITY", "AgeMonitor", "Uav", "sense",
+__all__ = ["HORIZON_PRIORITY", "SAMPLE_PRIORITY", "AgeMonitor", "Uav", "sense", "sense_tilted",
            "simulate_replication"]
 
 SAMPLE_PRIORITY = simpy.events.EventPriority(2)
@@ -225,6 +226,23 @@ def sense(env: simpy.Environment, cycle: Cycle, index: int, rng: np.random.Gener
     return success
 
 
+def sense_tilted(env: simpy.Environment, cycle: Cycle, index: int, rng: np.random.Generator,
+                 attempt_slots: int, failure_probability: float,
+                 log: list[TraceEvent] | None = None
+                 ) -> PyGenerator[simpy.events.Event, Any, bool]:
+    """The sensing of one cycle under importance sampling; returns the update's success.
+
+    The attempts take their ``omega t0`` slots; then one uniform ``v`` of
+    the sensing stream decides the update: it fails iff ``v <
+    failure_probability`` (the tilted ``q~`` of
+    :mod:`aoi_des.engines.importance`), the same rule as the vectorized
+    engine's :func:`~aoi_des.engines.vectorized.simulate_tilted`.
+    """
+    if cycle.attempts:
+        yield env.timeout(cycle.attempts * attempt_slots)
+    return not bool(rng.random() < failure_probability)
+
+
 # --------------------------------------------------------------------------- #
 # The UAV
 # --------------------------------------------------------------------------- #
@@ -242,17 +260,22 @@ class Uav:
         The replication's sensing stream.
     log : list of TraceEvent, optional
         Trace to append to.
+    tilt : Tilt, optional
+        Importance sampling of the updates' failures (:mod:`aoi_des.engines.importance`);
+        the replication's log likelihood ratio accumulates in ``log_weight``.
     """
 
     def __init__(self, env: simpy.Environment, plan: Plan, link: MeanLink | BlockFadingLink,
                  monitor: AgeMonitor, sensing_rng: np.random.Generator,
-                 log: list[TraceEvent] | None = None) -> None:
+                 log: list[TraceEvent] | None = None, tilt: Tilt | None = None) -> None:
         self.env = env
         self.plan = plan
         self.link = link
         self.monitor = monitor
         self.rng = sensing_rng
         self.log = log
+        self.tilt = tilt
+        self.log_weight = 0.0
         #: (cycle index, success) of the upload in progress, if any.
         self.uploading: tuple[int, bool] | None = None
         self.process = env.process(self.run())
@@ -278,7 +301,14 @@ class Uav:
             self._note("start", c, i)
             yield env.timeout(c.flight_slots)
             self._note("sense", c, i)
-            success = yield env.process(sense(env, c, i, self.rng, t0, self.log))
+            if self.tilt is None:
+                success = yield env.process(sense(env, c, i, self.rng, t0, self.log))
+            else:
+                success = yield env.process(sense_tilted(env, c, i, self.rng, t0,
+                                                         float(self.tilt.tilted[i])))
+                # Summed cycle by cycle in plan order, as the vectorized engine sums it.
+                self.log_weight += float(self.tilt.log_lr_success[i] if success
+                                         else self.tilt.log_lr_fail[i])
             g = int(env.now)
             mon.attempted += 1
             mon.successful += success
@@ -309,6 +339,7 @@ def simulate_replication(
     trace: bool = False,
     tables: tuple[CycleChannel, ...] | None = None,
     checked: bool = False,
+    tilt: Tilt | None = None,
 ) -> ReplicationResult:
     """Run one replication of a plan with SimPy.
 
@@ -328,6 +359,8 @@ def simulate_replication(
         :func:`channel_tables` of the plan, to share between replications.
     checked : bool
         Skip :func:`check_plan` (the caller already ran it).
+    tilt : Tilt, optional
+        Importance sampling of the updates' failures (mean link only).
 
     Returns
     -------
@@ -347,8 +380,10 @@ def simulate_replication(
     if trace:
         paths = np.zeros((sc.n_tasks, T), dtype=np.int64)
         env.process(_sampler(env, monitor, paths))
+    if tilt is not None and link != "mean":
+        raise SimulationError("link", link, "importance sampling needs the 'mean' link")
     bs_link = make_link(link, env, plan, channel_rng, tables)
-    uav = Uav(env, plan, bs_link, monitor, sensing_rng, log)
+    uav = Uav(env, plan, bs_link, monitor, sensing_rng, log, tilt)
     env.run(until=_At(env, T, HORIZON_PRIORITY))
     if log is not None and uav.uploading is not None:
         i, ok = uav.uploading
@@ -356,4 +391,4 @@ def simulate_replication(
     total, peak = monitor.finish()
     tr = Trace(tuple(log), paths) if log is not None and paths is not None else None
     return ReplicationResult(int(total.sum()), total, peak, monitor.attempted,
-                             monitor.successful, monitor.delivered, tr)
+                             monitor.successful, monitor.delivered, tr, uav.log_weight)

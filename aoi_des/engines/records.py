@@ -80,6 +80,8 @@ class ReplicationResult:
         were also delivered by T.
     trace : Trace or None
         Only with ``trace=True``.
+    log_weight : float
+        Log likelihood ratio under importance sampling (0 for naive sampling).
     """
 
     total_aoi: int
@@ -89,3 +91,4 @@ class ReplicationResult:
     successful: int
     delivered: int
     trace: Trace | None = None
+    log_weight: float = 0.0

@@ -40,6 +40,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from aoi_des.engines.importance import DEFAULT_TARGET, Tilt, choose_tilt, failure_probabilities
 from aoi_des.errors import SimulationError
 from aoi_des.model import aoi
 from aoi_des.model.arrays import IntArray
@@ -48,8 +49,8 @@ from aoi_des.planning.schedule import check_plan
 if TYPE_CHECKING:
     from aoi_des.planning.schedule import Plan
 
-__all__ = ["BlockTotals", "CompiledPlan", "compile_plan", "draw_uniforms", "simulate_block",
-           "simulate_uniforms"]
+__all__ = ["BlockTotals", "CompiledPlan", "all_success", "compile_plan", "draw_uniforms",
+           "plan_tilt", "relevant_cycles", "simulate_block", "simulate_tilted", "simulate_uniforms"]
 
 
 @dataclass(frozen=True)
@@ -69,6 +70,8 @@ class CompiledPlan:
         [slot for the instants].
     draw_probability : ndarray of float64, shape (n_draws,)
         ``p`` of each sensing draw (each cycle's ``p`` repeated ``omega`` times).
+    cycle_probability : ndarray of float64, shape (n,)
+        ``p`` of each executed cycle's attempts.
     draw_start : ndarray of int64, shape (n,)
         Index of each cycle's first draw.
     task_cycles : tuple of ndarray of int64
@@ -85,6 +88,7 @@ class CompiledPlan:
     draw_probability: NDArray[np.float64]
     draw_start: IntArray
     task_cycles: tuple[IntArray, ...]
+    cycle_probability: NDArray[np.float64]
 
     @property
     def n_draws(self) -> int:
@@ -119,21 +123,25 @@ def compile_plan(plan: Plan) -> CompiledPlan:
         draw_probability=np.repeat(p, attempts),
         draw_start=draw_start,
         task_cycles=tuple(np.flatnonzero(task == n) for n in range(sc.n_tasks)),
+        cycle_probability=p,
     )
 
 
 @dataclass(frozen=True)
 class BlockTotals:
-    """Per-replication totals of a block (all int64).
+    """Per-replication totals of a block.
 
     Attributes
     ----------
-    total_aoi : shape (R,)
+    total_aoi : int64, shape (R,)
         Total AoI over tasks and ``t = 1..T`` [slots].
-    task_aoi, peak_aoi : shape (R, N)
+    task_aoi, peak_aoi : int64, shape (R, N)
         Total and peak AoI of each task [slots].
-    attempted, successful, delivered : shape (R,)
-        Counters (see :mod:`aoi_des.des`).
+    attempted, successful, delivered : int64, shape (R,)
+        Counters (see :mod:`aoi_des.engines.des`).
+    log_weight : float64, shape (R,)
+        Log likelihood ratio of the replication under importance sampling
+        (:mod:`aoi_des.engines.importance`); 0 for naive sampling.
     """
 
     total_aoi: IntArray
@@ -142,6 +150,7 @@ class BlockTotals:
     attempted: IntArray
     successful: IntArray
     delivered: IntArray
+    log_weight: NDArray[np.float64]
 
 
 def draw_uniforms(compiled: CompiledPlan, sensing_rngs: Iterable[np.random.Generator]
@@ -179,7 +188,7 @@ def _peak(generation: IntArray, delivery: IntArray, success: NDArray[np.bool_], 
 
 
 def simulate_uniforms(compiled: CompiledPlan, uniforms: NDArray[np.float64]) -> BlockTotals:
-    """Totals of R replications from their sensing uniforms.
+    """Totals of R replications from their sensing uniforms (naive sampling).
 
     Parameters
     ----------
@@ -190,21 +199,59 @@ def simulate_uniforms(compiled: CompiledPlan, uniforms: NDArray[np.float64]) -> 
     Returns
     -------
     BlockTotals
+        With zero log-weights.
     """
     cp = compiled
     U = np.asarray(uniforms, dtype=np.float64)
     if U.ndim != 2 or U.shape[1] != cp.n_draws:
         raise SimulationError("uniforms", U.shape, f"must have shape (R, {cp.n_draws})")
     R = U.shape[0]
-    n = cp.task.size
     # Draw-major work: row j of U.T is draw j of every replication, so each
     # cycle's "any attempt succeeded" is a reduction over a few contiguous
-    # rows (free transpose when U came from montecarlo.sensing_uniforms).
+    # rows (free transpose when U came from engines.streams.sensing_uniforms).
     hit = np.ascontiguousarray(U.T) < cp.draw_probability[:, None]
-    success_t = np.zeros((n, R), dtype=bool)
+    success_t = np.zeros((cp.task.size, R), dtype=bool)
     for i, (a, k) in enumerate(zip(cp.draw_start.tolist(), cp.attempts.tolist(), strict=True)):
         if k:
             np.logical_or.reduce(hit[a:a + k], axis=0, out=success_t[i])
+    return _totals(cp, success_t, np.zeros(R))
+
+
+def simulate_tilted(compiled: CompiledPlan, tilt: Tilt, uniforms: NDArray[np.float64]
+                    ) -> BlockTotals:
+    """Totals and log-weights of R replications under importance sampling.
+
+    Parameters
+    ----------
+    compiled : CompiledPlan
+    tilt : Tilt
+        Of the executed cycles (:func:`plan_tilt`).
+    uniforms : ndarray, shape (R, n)
+        One uniform per executed cycle; update ``i`` fails iff ``v_i < q~_i``.
+
+    Returns
+    -------
+    BlockTotals
+        ``log_weight`` summed cycle by cycle in plan order, as the SimPy
+        engine sums it.
+    """
+    cp = compiled
+    V = np.asarray(uniforms, dtype=np.float64)
+    n = cp.task.size
+    if V.ndim != 2 or V.shape[1] != n or tilt.n_cycles != n:
+        raise SimulationError("uniforms", V.shape, f"must have shape (R, {n}) with a tilt of "
+                              f"{n} cycles")
+    fail_t = np.ascontiguousarray(V.T) < tilt.tilted[:, None]
+    log_w = np.zeros(V.shape[0])
+    for i in range(n):
+        log_w += np.where(fail_t[i], tilt.log_lr_fail[i], tilt.log_lr_success[i])
+    return _totals(cp, ~fail_t, log_w)
+
+
+def _totals(cp: CompiledPlan, success_t: NDArray[np.bool_], log_weight: NDArray[np.float64]
+            ) -> BlockTotals:
+    """The AoI and counters of R replications from the (n, R) update outcomes."""
+    R = success_t.shape[1]
     attempted = cp.attempted
     success_t[~attempted] = False
     task_aoi = np.empty((R, cp.n_tasks), dtype=np.int64)
@@ -222,7 +269,31 @@ def simulate_uniforms(compiled: CompiledPlan, uniforms: NDArray[np.float64]) -> 
         attempted=np.full(R, int(attempted.sum()), dtype=np.int64),
         successful=success_t.sum(axis=0, dtype=np.int64),
         delivered=success_t[in_time].sum(axis=0, dtype=np.int64),
+        log_weight=log_weight,
     )
+
+
+def plan_tilt(compiled: CompiledPlan, target: float = DEFAULT_TARGET) -> Tilt:
+    """The automatic tilt of a plan's executed cycles (``importance.choose_tilt``).
+
+    The cycles whose outcome matters are those with attempts that deliver by ``T``.
+    """
+    q = failure_probabilities(compiled.cycle_probability, compiled.attempts)
+    return choose_tilt(q, relevant_cycles(compiled), target)
+
+
+def relevant_cycles(compiled: CompiledPlan) -> NDArray[np.bool_]:
+    """Executed cycles whose outcome changes the AoI: with attempts, delivered by ``T``."""
+    return np.asarray((compiled.attempts >= 1) & (compiled.delivery <= compiled.horizon))
+
+
+def all_success(compiled: CompiledPlan) -> BlockTotals:
+    """The one outcome with every possible update successful (those with ``p > 0``).
+
+    Under the mean link it is deterministic: the baseline of the importance
+    estimator's control variate and of the naive estimator's diagnostic.
+    """
+    return simulate_uniforms(compiled, np.zeros((1, compiled.n_draws)))
 
 
 def simulate_block(plan: Plan | CompiledPlan, sensing_rngs: Iterable[np.random.Generator]

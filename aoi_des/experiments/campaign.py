@@ -17,6 +17,8 @@ File format
     policies = ["dp", "greedy", "random"]
     link = "mean"                     # mean | los-nlos | los-nlos-shadowing
     engine = "auto"                   # optional: auto | vectorized | des (Monte Carlo engine)
+    estimator = "auto"                # optional: auto | naive | importance (failed updates)
+    tilt = 1.0                        # optional: failed updates per replication (importance)
     seed = 20240601                   # root seed (int >= 0)
 
     [overrides]                       # optional: applied at every point
@@ -83,6 +85,7 @@ from aoi_des.errors import (
     suggest_key,
     unknown_key,
 )
+from aoi_des.experiments.estimators import ESTIMATORS, choose
 from aoi_des.experiments.grid import (
     dotted_default,
     expand_values,
@@ -94,12 +97,12 @@ from aoi_des.experiments.stats import Replications
 from aoi_des.planning.policies import POLICIES
 
 TOP_KEYS = ("name", "description", "scenario", "overrides", "grid", "points", "policies",
-            "link", "engine", "seed", "replications")
+            "link", "engine", "estimator", "tilt", "seed", "replications")
 REPLICATION_KEYS = ("count", "relative_half_width", "min", "max", "batch", "confidence")
 #: Version of the definition layout hashed into stores (bump when its meaning
 #: changes). 2: the policies of a point stop together (the stopping rule is
-#: judged on all of them).
-DEFINITION_VERSION = 2
+#: judged on all of them). 3: the estimator (naive or importance sampling).
+DEFINITION_VERSION = 3
 
 
 @dataclass(frozen=True)
@@ -147,6 +150,8 @@ class Campaign:
     seed: int
     replications: Replications
     points: tuple[Point, ...] = field(default=())
+    estimator: str = "auto"
+    tilt: float | None = None
 
     @property
     def grid_columns(self) -> list[str]:
@@ -171,6 +176,8 @@ class Campaign:
             "policies": list(self.policies),
             "link": self.link,
             "engine": self.engine,
+            "estimator": self.estimator,
+            "tilt": self.tilt,
             "seed": self.seed,
             "replications": self.replications.record(),
         }
@@ -214,6 +221,7 @@ class Campaign:
             "scenario": self.scenario_source, "overrides": self.overrides,
             "grid": self.grid, "extra_points": list(self.extra_points),
             "policies": list(self.policies), "link": self.link, "engine": self.engine,
+            "estimator": self.estimator, "tilt": self.tilt,
             "seed": self.seed, "replications": self.replications.record(),
             "points": [{"point": p.index, "origin": p.origin, **p.grid} for p in self.points],
         }
@@ -334,6 +342,21 @@ def _run_options(doc: Mapping[str, Any]) -> tuple[str, str, int]:
     return link, engine, seed
 
 
+def _estimator_options(doc: Mapping[str, Any], link: str) -> tuple[str, float | None]:
+    estimator = doc.get("estimator", "auto")
+    if not isinstance(estimator, str) or estimator not in ESTIMATORS:
+        raise choice_error(CampaignError, "estimator", estimator, ESTIMATORS, "estimator")
+    try:
+        choose(estimator, link, 0.0)
+    except FieldError as e:
+        raise CampaignError("estimator", estimator, e.reason) from None
+    tilt = doc.get("tilt")
+    if tilt is not None and (not is_number(tilt) or not math.isfinite(tilt) or tilt <= 0):
+        raise CampaignError("tilt", tilt, "must be a positive number (the expected failed "
+                            "updates per replication under importance sampling)")
+    return estimator, None if tilt is None else float(tilt)
+
+
 def _grid_and_points(doc: Mapping[str, Any], overrides: Mapping[str, Any]
                      ) -> tuple[dict[str, list[Any]], list[dict[str, Any]]]:
     types = scenario_keys()
@@ -423,6 +446,7 @@ def campaign_from_dict(
     overrides = flatten_scenario_keys("overrides", doc.get("overrides", {}), allow_top=True)
     policies = _policies(doc.get("policies", ["dp"]))
     link, engine, seed = _run_options(doc)
+    estimator, tilt = _estimator_options(doc, link)
     if "replications" not in doc:
         raise CampaignError("replications", NO_VALUE, "missing table (e.g. [replications] "
                                                       "count = 1000)")
@@ -433,7 +457,8 @@ def campaign_from_dict(
         name=name, description=description, source=source, text=text,
         scenario_source=scenario_source, base_doc=base_doc, overrides=overrides, grid=grid,
         extra_points=tuple(extra), policies=policies, link=link, engine=engine, seed=seed,
-        replications=reps, points=expand_points(grid, extra, base_plain),
+        replications=reps, points=expand_points(grid, extra, base_plain), estimator=estimator,
+        tilt=tilt,
     )
 
 

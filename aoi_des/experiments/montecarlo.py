@@ -25,6 +25,7 @@ References
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import numbers
 import time
@@ -48,10 +49,13 @@ from aoi_des.engines.records import Trace
 from aoi_des.errors import SimulationError, choice_error
 from aoi_des.experiments import output
 from aoi_des.experiments.backends import open_backend
+from aoi_des.experiments.estimators import SampleEstimator, Sampling, sampling_for
 from aoi_des.experiments.replications import Job, run_replications
 from aoi_des.experiments.results import (
+    PAIRED_COLUMNS,
     Expectation,
     expectation,
+    paired_record,
     paired_rows,
     replications_table,
     summary_row,
@@ -66,7 +70,7 @@ __all__ = ["SimulationResult", "replication_rule", "simulate"]
 
 
 _COLUMNS = ("replication", "total_aoi", "task_aoi", "peak_aoi", "attempted", "successful",
-            "delivered")
+            "delivered", "log_weight")
 
 
 class _MemorySink:
@@ -113,9 +117,11 @@ class _MemorySink:
             self.traces.setdefault(job.key, {}).update(zip(range(a, b), chunk.traces,
                                                            strict=True))
 
-    def totals(self, job: Job, stop: int) -> np.ndarray:
-        cols = self.columns.get(job.key) or {}
-        return cols["total_aoi"][:stop] if cols else np.zeros(0, dtype=np.int64)
+    def samples(self, job: Job, stop: int) -> tuple[np.ndarray, np.ndarray]:
+        cols = self.columns.get(job.key)
+        if cols is None:
+            return np.zeros(0, dtype=np.int64), np.zeros(0)
+        return cols["total_aoi"][:stop], cols["log_weight"][:stop]
 
     def finish(self, jobs: Sequence[Job], replications: int, target_met: bool) -> None:
         for j in jobs:
@@ -160,6 +166,14 @@ class SimulationResult:
         Wall time of the simulation, planning excluded [s].
     planning_time_s : float
         Wall time spent planning [s] (0 for given plans).
+    link_effect : pandas.DataFrame or None
+        Under a stochastic link: per policy the paired difference of its
+        mean total AoI against the same plan under the mean link, with the
+        same sensing outcomes (common random numbers): ``policy``,
+        ``mean_link_mean`` [slots], the ``diff_*`` columns, and
+        ``diff_percent``, ``diff_ci_low_percent``, ``diff_ci_high_percent``
+        (of the mean-link mean). The analytical expectations are those of the
+        mean link, so this table, not ``dev_exact_se``, measures the link model.
     metadata : dict
         Scenario (name, source, overrides, digest, resolved), seed, engine,
         link, policies, rule and versions: written with every saved table.
@@ -178,6 +192,7 @@ class SimulationResult:
     runtime_s: float = 0.0
     planning_time_s: float = 0.0
     metadata: dict[str, Any] = field(default_factory=dict, repr=False)
+    link_effect: pd.DataFrame | None = None
 
     def to_json_dict(self) -> dict[str, Any]:
         """Plain dict for JSON: metadata, per-policy summary and paired differences.
@@ -199,9 +214,12 @@ class SimulationResult:
             "metadata": self.metadata})
 
     def tables(self) -> dict[str, pd.DataFrame]:
-        """The four tables by name."""
-        return {"replications": self.replications, "summary": self.summary,
-                "task_summary": self.task_summary, "paired": self.paired}
+        """The tables by name (``link_effect`` too under a stochastic link)."""
+        out = {"replications": self.replications, "summary": self.summary,
+               "task_summary": self.task_summary, "paired": self.paired}
+        if self.link_effect is not None:
+            out["link_effect"] = self.link_effect
+        return out
 
     def write(self, path: str | Path, argument: str = "path") -> list[Path]:
         """Write the results; the suffix of ``path`` chooses the format.
@@ -328,6 +346,8 @@ def simulate(
     trace: bool = False,
     confidence: float = 0.95,
     batch: int | None = None,
+    estimator: str = "auto",
+    tilt: float | None = None,
 ) -> SimulationResult:
     """Monte Carlo simulation of the total AoI of one or more policies' plans.
 
@@ -368,6 +388,15 @@ def simulate(
     batch : int, optional
         Least replications between two checkpoints of the sequential rule
         (default ``min_replications``).
+    estimator : {"auto", "naive", "importance"}
+        Naive sampling, importance sampling of the failed updates (mean
+        link), or ``auto``: importance sampling when fewer than 100
+        replications with a failed update are expected at the first
+        checkpoint (:mod:`aoi_des.experiments.estimators`); naive with
+        ``trace``. The summary's ``estimator`` column says which ran.
+    tilt : float, optional
+        Expected failed updates per replication under the importance
+        sampling measure (default 1; :mod:`aoi_des.engines.importance`).
 
     Returns
     -------
@@ -391,37 +420,86 @@ def simulate(
     chosen = _plans(scenario, names, plans, seed)
     planning_s = time.perf_counter() - t_plan
     t_start = time.perf_counter()
-    jobs = [Job(name, 0, payload(p, eng, link)) for name, p in chosen.items()]
+    works = {name: payload(p, eng, link) for name, p in chosen.items()}
+    if trace and estimator == "importance":
+        raise SimulationError("estimator", estimator, "traces show sample paths of the real "
+                              "measure: use the naive estimator with `trace`")
+    sampling = sampling_for(works, "naive" if trace else estimator, link,
+                            rule.first_checkpoint(), rule.confidence, tilt)
+    jobs = [Job(name, 0, w, estimator=sampling[name].estimator, tilt=sampling[name].tilt)
+            for name, w in works.items()]
     sink = _MemorySink()
     with open_backend("loky", n_jobs) as be:
         run_replications(jobs, rule, seed=seed, link=link, engine=eng, backend=be, sink=sink,
                          chunk_size=chunk_size, trace=bool(trace))
-    results = {name: sink.result(name) for name in chosen}
-    return _result(scenario, chosen, results, sink, rule, seed, eng, link, bool(trace),
-                   time.perf_counter() - t_start, planning_s)
+        results = {name: sink.result(name) for name in chosen}
+        effect = None if link == "mean" else _link_effect(chosen, results, sink, seed, be)
+    run = _Run(scenario, chosen, sampling, rule, seed, eng, link)
+    res = run.result(results, sink, bool(trace), time.perf_counter() - t_start, planning_s)
+    return res if effect is None else dataclasses.replace(res, link_effect=effect)
 
 
-def _result(scenario: Scenario, chosen: dict[str, Plan], results: dict[str, ChunkResult],
-            sink: _MemorySink, rule: Replications, seed: int, engine: str, link: str,
-            trace: bool, runtime_s: float, planning_s: float) -> SimulationResult:
-    conf = rule.confidence
-    expected: dict[str, Expectation] = {name: expectation(p) for name, p in chosen.items()}
-    met = {name: sink.stopped[name][1] for name in chosen}
-    summary = pd.DataFrame([summary_row(name, r.total_aoi, expected[name], conf, met[name])
-                            for name, r in results.items()])
-    task_names = scenario.task_names
-    task_summary = pd.DataFrame([row for name, r in results.items()
-                                 for row in task_summary_rows(name, r.task_aoi, task_names,
-                                                              expected[name], conf)])
-    from_totals = {name: r.total_aoi for name, r in results.items()}
-    paired = pd.DataFrame(paired_rows(from_totals, conf),
-                          columns=["policy_a", "policy_b", "diff_n", "diff_mean", "diff_std",
-                                   "diff_se", "diff_ci_low", "diff_ci_high", "confidence"])
-    table = replications_table(results, task_names)
-    traces = {name: r.traces or () for name, r in results.items()} if trace else None
-    meta = output.run_metadata(scenario, seed=seed, engine=engine, link=link,
-                               policies=list(chosen), replications=rule.record(),
-                               plans={n: {"policy": p.policy, "seed": p.seed, "cycles": len(p)}
-                                      for n, p in chosen.items()})
-    return SimulationResult(table, summary, task_summary, paired, chosen, seed, engine, link,
-                            rule, traces, runtime_s, planning_s, meta)
+def _link_effect(chosen: dict[str, Plan], results: dict[str, ChunkResult], sink: _MemorySink,
+                 seed: int, backend: Any) -> pd.DataFrame:
+    """The stochastic link's effect per policy: paired against the mean link (CRN).
+
+    The mean-link replications are the same indices, naive sampling, with
+    the vectorized engine: their sensing outcomes are those of the
+    stochastic run wherever its delays leave the same cycles attempted.
+    """
+    ref = _MemorySink()
+    jobs = [Job(n, 0, payload(p, "vectorized", "mean")) for n, p in chosen.items()]
+    counts = {n: sink.stopped[n][0] for n in chosen}
+    for job in jobs:
+        n = counts[job.key]  # type: ignore[index]
+        run_replications([job], Replications(n, None, n, n, n), seed=seed, link="mean",
+                         engine="vectorized", backend=backend, sink=ref)
+    rows = []
+    for name, r in results.items():
+        m = ref.result(name)
+        d = SampleEstimator("naive", None).difference(SampleEstimator("naive", None),
+                                                      r.total_aoi, None, m.total_aoi, None)
+        base = float(np.mean(m.total_aoi))
+        rows.append({"policy": name, "mean_link_mean": base, **paired_record(d),
+                     "diff_percent": 100 * d.mean / base,
+                     "diff_ci_low_percent": 100 * d.ci_low / base,
+                     "diff_ci_high_percent": 100 * d.ci_high / base})
+    return pd.DataFrame(rows)
+
+
+@dataclass(frozen=True)
+class _Run:
+    """What a ``simulate`` call ran: enough to build its tables and metadata."""
+
+    scenario: Scenario
+    plans: dict[str, Plan]
+    sampling: dict[Any, Sampling]
+    rule: Replications
+    seed: int
+    engine: str
+    link: str
+
+    def result(self, results: dict[str, ChunkResult], sink: _MemorySink, trace: bool,
+               runtime_s: float, planning_s: float) -> SimulationResult:
+        expected: dict[str, Expectation] = {n: expectation(p) for n, p in self.plans.items()}
+        est = {n: self.sampling[n].estimator for n in self.plans}
+        summary = pd.DataFrame([
+            summary_row(n, est[n](r.total_aoi, r.log_weight), expected[n], sink.stopped[n][1])
+            for n, r in results.items()])
+        names = self.scenario.task_names
+        task_summary = pd.DataFrame([
+            row for n, r in results.items()
+            for row in task_summary_rows(n, r.task_aoi, r.log_weight, names, expected[n],
+                                         est[n], self.sampling[n].task_baselines)])
+        paired = pd.DataFrame(paired_rows({n: (r.total_aoi, r.log_weight)
+                                           for n, r in results.items()}, est),
+                              columns=PAIRED_COLUMNS)
+        traces = {n: r.traces or () for n, r in results.items()} if trace else None
+        meta = output.run_metadata(
+            self.scenario, seed=self.seed, engine=self.engine, link=self.link,
+            policies=list(self.plans), replications=self.rule.record(),
+            plans={n: {"policy": p.policy, "seed": p.seed, "cycles": len(p),
+                       "sampling": self.sampling[n].record()} for n, p in self.plans.items()})
+        return SimulationResult(replications_table(results, names), summary, task_summary,
+                                paired, self.plans, self.seed, self.engine, self.link,
+                                self.rule, traces, runtime_s, planning_s, meta)

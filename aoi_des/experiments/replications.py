@@ -35,7 +35,7 @@ from __future__ import annotations
 import math
 import time
 import traceback
-from collections.abc import Hashable, Sequence
+from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
@@ -43,10 +43,12 @@ from typing import Protocol
 import numpy as np
 
 from aoi_des.engines.chunk import ChunkResult, run_chunk
+from aoi_des.engines.importance import Tilt
 from aoi_des.engines.vectorized import CompiledPlan
 from aoi_des.errors import AoiDesError
 from aoi_des.experiments.backends import Backend
-from aoi_des.experiments.stats import Replications
+from aoi_des.experiments.estimators import SampleEstimator
+from aoi_des.experiments.stats import Estimate, Replications
 from aoi_des.planning.schedule import Plan
 
 __all__ = ["PILOT", "SERIAL_BELOW_S", "DriverRecord", "Job", "Sink", "contiguous",
@@ -78,14 +80,25 @@ class Job:
         The worker payload (:func:`aoi_des.engines.chunk.payload`).
     done : set of int
         Replication indices already done (stored by an earlier run).
+    estimator : SampleEstimator
+        Turns the job's totals into the estimate the stopping rule judges.
+    tilt : Tilt, optional
+        Importance sampling of the failed updates (with ``estimator.name ==
+        "importance"``).
     """
 
     key: Hashable
     group: Hashable
     work: Plan | CompiledPlan
     done: set[int] = field(default_factory=set)
+    estimator: SampleEstimator = field(default_factory=lambda: SampleEstimator("naive", None))
+    tilt: Tilt | None = None
     seconds_per_replication: float | None = None
     failed: bool = False
+
+    def estimate(self, samples: tuple[np.ndarray, np.ndarray]) -> Estimate:
+        """The estimate of the job's mean total AoI from ``(total_aoi, log_weight)``."""
+        return self.estimator(*samples)
 
     def prefix(self) -> int:
         """Length of the contiguous prefix ``0..k-1`` of done indices."""
@@ -104,8 +117,8 @@ class Sink(Protocol):
     def add(self, job: Job, chunk: ChunkResult) -> None:
         """Keep one chunk of records."""
 
-    def totals(self, job: Job, stop: int) -> np.ndarray:
-        """Total AoI of replications ``0..stop-1`` of a job, in index order [slots]."""
+    def samples(self, job: Job, stop: int) -> tuple[np.ndarray, np.ndarray]:
+        """Total AoI [slots] and log-weight of replications ``0..stop-1`` of a job."""
 
     def finish(self, jobs: Sequence[Job], replications: int, target_met: bool) -> None:
         """The group of ``jobs`` stopped at ``replications``."""
@@ -150,7 +163,7 @@ def error_text(e: BaseException) -> str:
 
 
 def _chunk_task(key: Hashable, work: Plan | CompiledPlan, seed: int, start: int, stop: int,
-                link: str, engine: str, trace: bool
+                link: str, engine: str, trace: bool, tilt: Tilt | None = None
                 ) -> tuple[Hashable, int, int, ChunkResult | None, float, BaseException | None]:
     """Worker side: one chunk of job ``key``, timed; an error is returned, not raised.
 
@@ -159,7 +172,7 @@ def _chunk_task(key: Hashable, work: Plan | CompiledPlan, seed: int, start: int,
     """
     t0 = time.perf_counter()
     try:
-        res = run_chunk(work, seed, start, stop, link, engine, trace)
+        res = run_chunk(work, seed, start, stop, link, engine, trace, tilt)
     except Exception as e:
         return key, start, stop, None, time.perf_counter() - t0, e
     return key, start, stop, res, time.perf_counter() - t0, None
@@ -205,12 +218,17 @@ class _Driver:
             by_group.setdefault(j.group, []).append(j)
         for g, members in by_group.items():
             have = min(j.prefix() for j in members)
-            done, met, n = self.rule.replay([self.sink.totals(j, have) for j in members])
+            done, met, n = self.rule.replay(have, self._estimates_at(members))
             if done:
                 self.sink.finish(members, n, met)
             else:
                 self.sink.reserve(members, n)
                 self.groups[g] = _Group(members, n)
+
+    def _estimates_at(self, jobs: Sequence[Job]) -> Callable[[int], list[Estimate]]:
+        def at(c: int) -> list[Estimate]:
+            return [j.estimate(self.sink.samples(j, c)) for j in jobs]
+        return at
 
     def _missing(self, job: Job, target: int) -> list[int]:
         return [i for i in range(target) if i not in job.done]
@@ -246,7 +264,7 @@ class _Driver:
             a, b = _runs(missing)[0]
             b = min(b, a + size)
             out = _chunk_task(job.key, job.work, self.seed, a, b, self.link, self.engine,
-                              self.trace)
+                              self.trace, job.tilt)
             self._accept(job, *out[1:])
 
     def _tasks(self, work: list[tuple[Job, int]]) -> tuple[list[tuple[Job, int, int]], float]:
@@ -282,7 +300,7 @@ class _Driver:
         serial = self.backend.name == "loky" and self.chunk_size is None \
             and seconds < SERIAL_BELOW_S
         jobs = {j.key: j for j, _, _ in tasks}
-        calls = [(j.key, j.work, self.seed, a, b, self.link, self.engine, self.trace)
+        calls = [(j.key, j.work, self.seed, a, b, self.link, self.engine, self.trace, j.tilt)
                  for j, a, b in tasks]
         results = (_chunk_task(*c) for c in calls) if serial else \
             self.backend.map(_chunk_task, calls)
@@ -301,7 +319,7 @@ class _Driver:
                 continue
             if not grp.complete():
                 continue  # after a pilot: the rest of the checkpoint comes next round
-            stop, met, nxt = self.rule.judge([self.sink.totals(j, grp.target) for j in grp.jobs])
+            stop, met, nxt = self.rule.judge(self._estimates_at(grp.jobs)(grp.target))
             if stop:
                 self.sink.finish(grp.jobs, grp.target, met)
                 del self.groups[g]

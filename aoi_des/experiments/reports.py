@@ -18,23 +18,21 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from aoi_des.errors import CampaignError, SimulationError, choice_error
+from aoi_des.errors import CampaignError, FieldError, SimulationError, choice_error
 from aoi_des.experiments import output
+from aoi_des.experiments.estimators import SampleEstimator
 from aoi_des.experiments.replications import contiguous
-from aoi_des.experiments.results import (
-    Expectation,
-    paired_record,
-    paired_rows,
-    summary_row,
-    task_columns,
-)
-from aoi_des.experiments.stats import Replications
+from aoi_des.experiments.results import Expectation, paired_record, summary_row, task_columns
+from aoi_des.experiments.stats import Estimate, Replications
 from aoi_des.experiments.store import CampaignStore, PlanRow, open_store
 
 __all__ = ["EXPORT_FORMATS", "campaign_metadata", "campaign_paired", "campaign_status",
            "campaign_summary", "export", "replications_frame"]
 
 EXPORT_FORMATS = ("csv", "parquet")
+
+#: ``(total_aoi, log_weight)`` of one (point, policy)'s replications.
+Samples = tuple[np.ndarray, np.ndarray]
 
 
 def _definition(store: CampaignStore) -> dict[str, Any]:
@@ -120,25 +118,41 @@ def _reference(policies: list[str], reference: str) -> str:
                        "policy of this campaign")
 
 
-def _summary_row(p: PlanRow, pt: Mapping[str, Any], cols: list[str], x: np.ndarray,
-                 ref: np.ndarray, reference: str, conf: float) -> dict[str, Any]:
+def _estimator(p: PlanRow | None, conf: float) -> SampleEstimator:
+    """The estimator a (point, policy) was sampled for (naive for stores without one)."""
+    s = ((p.plan if p is not None else None) or {}).get("sampling") or {}
+    return SampleEstimator(s.get("estimator", "naive"), s.get("all_success_total"), conf)
+
+
+def _difference(ea: SampleEstimator, eb: SampleEstimator, a: Samples, b: Samples) -> Estimate:
+    try:
+        return ea.difference(eb, a[0], a[1], b[0], b[1])
+    except FieldError as e:  # the policies of a point were sampled differently
+        return Estimate(0, math.nan, math.nan, math.nan, math.nan, math.nan, math.nan,
+                        ea.confidence, ea.name, reliable=False, note=e.reason)
+
+
+def _summary_row(p: PlanRow, pt: Mapping[str, Any], cols: list[str], x: Samples,
+                 ref: Samples, ref_row: PlanRow | None, reference: str, conf: float
+                 ) -> dict[str, Any]:
     expected = None if p.expected_exact is None else Expectation(
         p.expected_exact, p.expected_approx if p.expected_approx is not None else math.nan,
         [], [])
     row: dict[str, Any] = {"point": p.point, **{c: pt["grid"].get(c) for c in cols}}
-    stats = summary_row(p.policy, x, expected, conf, p.target_met)
+    est_p, est_r = _estimator(p, conf), _estimator(ref_row, conf)
+    own = est_p(*x)
+    row.update(summary_row(p.policy, own, expected, p.target_met))
     plan = p.plan or {}
-    row.update(stats)
     row.update({"status": p.status, "n_cycles": plan.get("n_cycles"),
                 "sensing_to_transmission_ratio": plan.get("sensing_to_transmission_ratio"),
                 "reference": reference})
-    d = paired_record(x, ref, conf)
+    d = paired_record(_difference(est_p, est_r, x, ref))
     n = d["diff_n"]
     if p.policy == reference and n:
         d.update(diff_mean=0.0, diff_std=0.0, diff_se=0.0, diff_ci_low=0.0, diff_ci_high=0.0)
-    pm = float(x[:n].mean()) if n else math.nan
-    rm = float(ref[:n].mean()) if n else math.nan
-    row.update({k: v for k, v in d.items() if k != "confidence"})
+    rm = est_r(*ref).mean if len(ref[0]) else math.nan
+    row.update({k: v for k, v in d.items() if k not in ("confidence", "estimator")})
+    pm = own.mean
     row["reduction_by_reference_pct"] = 100 * (pm - rm) / pm if n and pm else math.nan
     row["error"] = p.error or (pt["error"] if pt["status"] == "failed" else None)
     return row
@@ -173,10 +187,13 @@ def campaign_summary(store_path: str | Path, reference: str = "dp") -> pd.DataFr
         used = _used_counts(st)
         points = {pt["point"]: pt for pt in st.points()}
         cols = _grid_columns(points)
-        data = {k: st.total_aoi(k[0], k[1], stop=n) for k, n in used.items()}
+        data = {k: st.samples(k[0], k[1], stop=n) for k, n in used.items()}
+        plans = {(p.point, p.policy): p for p in st.plans()}
+        empty: Samples = (np.zeros(0, dtype=np.int64), np.zeros(0))
         rows = [_summary_row(p, points[p.point], cols, data[(p.point, p.policy)],
-                             data.get((p.point, reference), np.zeros(0, dtype=np.int64)),
-                             reference, conf) for p in st.plans()]
+                             data.get((p.point, reference), empty),
+                             plans.get((p.point, reference)), reference, conf)
+                for p in plans.values()]
     return pd.DataFrame(rows)
 
 
@@ -198,11 +215,16 @@ def campaign_paired(store_path: str | Path) -> pd.DataFrame:
         used = _used_counts(st)
         points = {pt["point"]: pt for pt in st.points()}
         cols = _grid_columns(points)
+        plans = {(p.point, p.policy): p for p in st.plans()}
         rows = []
         for i, pt in points.items():
-            totals = {pol: st.total_aoi(i, pol, stop=used.get((i, pol), 0)) for pol in policies}
-            for r in paired_rows(totals, conf):
-                rows.append({"point": i, **{c: pt["grid"].get(c) for c in cols}, **r})
+            samples = {pol: st.samples(i, pol, stop=used.get((i, pol), 0)) for pol in policies}
+            est = {pol: _estimator(plans.get((i, pol)), conf) for pol in policies}
+            for a_i, a in enumerate(policies):
+                for b in policies[a_i + 1:]:
+                    d = _difference(est[a], est[b], samples[a], samples[b])
+                    rows.append({"point": i, **{c: pt["grid"].get(c) for c in cols},
+                                 "policy_a": a, "policy_b": b, **paired_record(d)})
     return pd.DataFrame(rows)
 
 
@@ -236,7 +258,8 @@ def replications_frame(store_path: str | Path) -> pd.DataFrame:
                         columns=[f"peak_aoi_{n}" for n in names], index=df.index)
     base = df.drop(columns=["task_aoi", "peak_aoi"])
     out = pd.concat([base[["point", "policy", "replication", "total_aoi"]], task, peak,
-                     base[["attempted", "successful", "delivered", "engine"]]], axis=1)
+                     base[["attempted", "successful", "delivered", "log_weight", "engine"]]],
+                    axis=1)
     grid = pd.DataFrame([{"point": i, **{c: p["grid"].get(c) for c in cols}}
                          for i, p in points.items()], columns=["point", *cols])
     out = grid.merge(out, on="point", how="right")

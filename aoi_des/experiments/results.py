@@ -5,13 +5,17 @@ The same quantity has the same column name wherever it appears:
 Per replication (``simulate(...).replications``, ``campaign export``)
     ``policy``, ``replication``, ``total_aoi`` [slots], ``task_aoi_<task>``
     and ``peak_aoi_<task>`` per task [slots] (task columns named after the
-    scenario's task names), ``attempted``, ``successful``, ``delivered``;
-    campaign exports add ``point`` and the grid columns first and
-    ``engine`` last.
+    scenario's task names), ``attempted``, ``successful``, ``delivered``,
+    ``log_weight`` (the replication's log likelihood ratio under importance
+    sampling, 0 under naive sampling: the rows of an importance-sampled run
+    are drawn under the tilted measure); campaign exports add ``point`` and
+    the grid columns first and ``engine`` last.
 Summary, one row per policy (``simulate(...).summary``, ``campaign summary``)
     ``policy``, ``replications``, ``mean``, ``std``, ``se``, ``ci_low``,
     ``ci_high``, ``half_width``, ``relative_half_width``, ``confidence``
-    (of the mean total AoI [slots]), ``target_met``, ``expected_exact``,
+    (of the mean total AoI [slots]; NaN bounds when there is no interval),
+    ``estimator``, ``events``, ``effective_sample_size``, ``reliable``,
+    ``note`` (:mod:`aoi_des.experiments.estimators`), ``target_met``, ``expected_exact``,
     ``expected_approx`` (analytical, under the mean link [slots]),
     ``dev_exact_se``, ``dev_approx_se`` ((mean - expected) / se);
     campaign summaries add ``point``, the grid columns, ``status``, plan
@@ -21,8 +25,9 @@ Per task (``task_summary``)
     ``policy``, ``task`` (its name), then the summary's statistic columns.
 Paired differences (``paired``, ``campaign paired``)
     ``policy_a``, ``policy_b``, ``diff_n``, ``diff_mean``, ``diff_std``,
-    ``diff_se``, ``diff_ci_low``, ``diff_ci_high``, ``confidence``: the mean
-    of ``a - b`` over the common replication indices [slots].
+    ``diff_se``, ``diff_ci_low``, ``diff_ci_high``, ``confidence``,
+    ``estimator``: the mean of ``a - b`` over the common replication
+    indices [slots].
 """
 
 from __future__ import annotations
@@ -35,7 +40,8 @@ import numpy as np
 import pandas as pd
 
 from aoi_des.engines.chunk import ChunkResult
-from aoi_des.experiments.stats import estimate, paired_difference
+from aoi_des.experiments.estimators import SampleEstimator
+from aoi_des.experiments.stats import Estimate
 from aoi_des.planning.expected import expected_total_aoi
 from aoi_des.planning.schedule import Plan
 
@@ -44,11 +50,12 @@ __all__ = ["PAIRED_COLUMNS", "STAT_COLUMNS", "SUMMARY_COLUMNS", "Expectation", "
            "task_summary_rows"]
 
 STAT_COLUMNS = ["replications", "mean", "std", "se", "ci_low", "ci_high", "half_width",
-                "relative_half_width", "confidence"]
+                "relative_half_width", "confidence", "estimator", "events",
+                "effective_sample_size", "reliable", "note"]
 SUMMARY_COLUMNS = ["policy", *STAT_COLUMNS, "target_met", "expected_exact", "expected_approx",
                    "dev_exact_se", "dev_approx_se"]
 PAIRED_COLUMNS = ["policy_a", "policy_b", "diff_n", "diff_mean", "diff_std", "diff_se",
-                  "diff_ci_low", "diff_ci_high", "confidence"]
+                  "diff_ci_low", "diff_ci_high", "confidence", "estimator"]
 
 
 def task_columns(names: Sequence[str]) -> list[str]:
@@ -107,7 +114,7 @@ def replications_table(results: Mapping[str, ChunkResult], task_names: Sequence[
             cols[f"peak_aoi_{tn}"] = peak[:, k]
         cols.update(attempted=res.attempted.astype(np.int32),
                     successful=res.successful.astype(np.int32),
-                    delivered=res.delivered.astype(np.int32))
+                    delivered=res.delivered.astype(np.int32), log_weight=res.log_weight)
         frames.append(pd.DataFrame(cols, copy=False))
     if not frames:
         return pd.DataFrame(columns=["policy", "replication", "total_aoi"])
@@ -120,10 +127,9 @@ def _dev(est: Any, expected: float | None) -> float:
     return float(est.deviation_se(expected))
 
 
-def summary_row(policy: str, totals: Any, expected: Expectation | None, confidence: float,
+def summary_row(policy: str, est: Estimate, expected: Expectation | None,
                 target_met: bool | None = None) -> dict[str, Any]:
-    """The summary row of one policy from its per-replication total AoI [slots]."""
-    est = estimate(totals, confidence)
+    """The summary row of one policy from the estimate of its mean total AoI [slots]."""
     ex = expected.exact if expected is not None else None
     ap = expected.approx if expected is not None else None
     return {"policy": policy, **est.record(), "target_met": target_met,
@@ -132,13 +138,20 @@ def summary_row(policy: str, totals: Any, expected: Expectation | None, confiden
             "dev_exact_se": _dev(est, ex), "dev_approx_se": _dev(est, ap)}
 
 
-def task_summary_rows(policy: str, task_aoi: Any, task_names: Sequence[str],
-                      expected: Expectation | None, confidence: float) -> list[dict[str, Any]]:
-    """One row per task of one policy from its (R, N) per-task totals [slots]."""
+def task_summary_rows(policy: str, task_aoi: Any, log_weight: Any, task_names: Sequence[str],
+                      expected: Expectation | None, estimator: SampleEstimator,
+                      task_baselines: Sequence[float] | None) -> list[dict[str, Any]]:
+    """One row per task of one policy from its (R, N) per-task totals [slots].
+
+    ``task_baselines`` are the tasks' all-success totals (the control variate
+    of the importance estimator; None under a stochastic link).
+    """
     rows = []
     x = np.asarray(task_aoi)
     for k, tn in enumerate(task_names):
-        est = estimate(x[:, k], confidence) if x.size else estimate([], confidence)
+        est_k = estimator.with_baseline(None if task_baselines is None
+                                        else float(task_baselines[k]))
+        est = est_k(x[:, k] if x.size else np.zeros(0, dtype=np.int64), log_weight)
         ex = float(expected.exact_task[k]) if expected is not None else None
         ap = float(expected.approx_task[k]) if expected is not None else None
         rows.append({"policy": policy, "task": tn, **est.record(),
@@ -148,16 +161,24 @@ def task_summary_rows(policy: str, task_aoi: Any, task_names: Sequence[str],
     return rows
 
 
-def paired_record(a: Any, b: Any, confidence: float) -> dict[str, Any]:
-    """``diff_*`` columns of ``a - b`` over their common leading replications."""
-    n = min(len(a), len(b))
-    d = paired_difference(np.asarray(a)[:n], np.asarray(b)[:n], confidence)
+def paired_record(d: Estimate) -> dict[str, Any]:
+    """``diff_*`` columns of a paired difference (:meth:`SampleEstimator.difference`)."""
     return {"diff_n": d.n, "diff_mean": d.mean, "diff_std": d.std, "diff_se": d.se,
-            "diff_ci_low": d.ci_low, "diff_ci_high": d.ci_high, "confidence": confidence}
+            "diff_ci_low": d.ci_low, "diff_ci_high": d.ci_high, "confidence": d.confidence,
+            "estimator": d.estimator}
 
 
-def paired_rows(totals: Mapping[str, Any], confidence: float) -> list[dict[str, Any]]:
-    """Every pair of policies ``(a, b)``, ``a`` before ``b`` in the given order."""
-    names = list(totals)
-    return [{"policy_a": a, "policy_b": b, **paired_record(totals[a], totals[b], confidence)}
-            for i, a in enumerate(names) for b in names[i + 1:]]
+def paired_rows(samples: Mapping[str, tuple[Any, Any]],
+                estimators: Mapping[str, SampleEstimator]) -> list[dict[str, Any]]:
+    """Every pair of policies ``(a, b)``, ``a`` before ``b`` in the given order.
+
+    ``samples[p]`` is ``(total_aoi, log_weight)`` of policy ``p``.
+    """
+    names = list(samples)
+    out = []
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            (xa, wa), (xb, wb) = samples[a], samples[b]
+            d = estimators[a].difference(estimators[b], xa, wa, xb, wb)
+            out.append({"policy_a": a, "policy_b": b, **paired_record(d)})
+    return out

@@ -32,6 +32,7 @@ from aoi_des.config.scenario import Scenario
 from aoi_des.engines.chunk import ChunkResult, payload, resolve_engine
 from aoi_des.experiments.backends import Backend, open_backend
 from aoi_des.experiments.campaign import Campaign, load_campaign
+from aoi_des.experiments.estimators import Sampling, sampling_for
 from aoi_des.experiments.replications import Job, error_text, run_replications
 from aoi_des.experiments.store import CampaignStore, check_file, now, open_for_run
 from aoi_des.planning.expected import expected_total_aoi
@@ -135,8 +136,8 @@ class _StoreSink:
     def add(self, job: Job, chunk: ChunkResult) -> None:
         self.store.add_chunk(*_pair(job), chunk)
 
-    def totals(self, job: Job, stop: int) -> np.ndarray:
-        return self.store.total_aoi(*_pair(job), stop=stop)
+    def samples(self, job: Job, stop: int) -> tuple[np.ndarray, np.ndarray]:
+        return self.store.samples(*_pair(job), stop=stop)
 
     def finish(self, jobs: Sequence[Job], replications: int, target_met: bool) -> None:
         for j in jobs:
@@ -316,10 +317,15 @@ def _scenarios(campaign: Campaign, store: CampaignStore, todo: list[int]
 
 
 def _plan_all(campaign: Campaign, store: CampaignStore, be: Backend, keys: list[tuple[int, str]],
-              scenarios: dict[int, Scenario], show: bool) -> dict[tuple[int, str], Plan]:
-    """Plan every pending (point, policy) on the backend; failures are recorded."""
+              scenarios: dict[int, Scenario], show: bool
+              ) -> tuple[dict[tuple[int, str], Plan], dict[tuple[int, str], dict[str, Any]]]:
+    """Plan every pending (point, policy) on the backend; failures are recorded.
+
+    Returns the plans and their stored summaries.
+    """
     bar = _Progress(show, "planning", len(keys), unit="plan")
     planned: dict[tuple[int, str], Plan] = {}
+    summaries: dict[tuple[int, str], dict[str, Any]] = {}
     try:
         tasks = [(k, scenarios[k[0]], k[1], campaign.seed) for k in keys]
         for key, p, summary, err in be.map(_plan_task, tasks):
@@ -331,9 +337,33 @@ def _plan_all(campaign: Campaign, store: CampaignStore, be: Backend, keys: list[
                            expected_exact=summary.pop("expected_exact"),
                            expected_approx=summary.pop("expected_approx"), plan=summary)
             planned[key] = p
+            summaries[key] = summary
     finally:
         bar.close()
-    return planned
+    return planned, summaries
+
+
+def _jobs(campaign: Campaign, store: CampaignStore, planned: dict[tuple[int, str], Plan],
+          summaries: dict[tuple[int, str], dict[str, Any]]) -> list[Job]:
+    """The driver's jobs, with each point's sampling (estimator, tilt) chosen and stored."""
+    engine = resolve_engine(campaign.engine, campaign.link)  # checked when loaded
+    works = {key: payload(planned[key], engine, campaign.link) for key in sorted(planned)}
+    by_point: dict[int, dict[tuple[int, str], Any]] = {}
+    for key, w in works.items():
+        by_point.setdefault(key[0], {})[key] = w
+    rule = campaign.replications
+    sampling: dict[Any, Sampling] = {}
+    for ws in by_point.values():
+        sampling.update(sampling_for(ws, campaign.estimator, campaign.link,
+                                     rule.first_checkpoint(), rule.confidence, campaign.tilt))
+    indices = store.all_indices()
+    jobs = []
+    for key, w in works.items():
+        s = sampling[key]
+        store.set_plan(key[0], key[1], "planned", plan={**summaries[key], "sampling": s.record()})
+        done = set(indices.get(key, np.zeros(0, dtype=np.int64)).tolist())
+        jobs.append(Job(key, key[0], w, done, estimator=s.estimator, tilt=s.tilt))
+    return jobs
 
 
 def _execute(campaign: Campaign, store: CampaignStore, be: Backend, rec: RunRecord,
@@ -346,20 +376,15 @@ def _execute(campaign: Campaign, store: CampaignStore, be: Backend, rec: RunReco
     if not keys:
         return
     t0 = time.perf_counter()
-    planned = _plan_all(campaign, store, be, keys, scenarios, show)
+    planned, summaries = _plan_all(campaign, store, be, keys, scenarios, show)
     rec.planning_time_s = time.perf_counter() - t0
-    engine = resolve_engine(campaign.engine, campaign.link)  # checked when loaded
-    indices = store.all_indices()
-    jobs = []
-    for key in sorted(planned):
-        idx = indices.get(key, np.zeros(0, dtype=np.int64))
-        jobs.append(Job(key, key[0], payload(planned[key], engine, campaign.link),
-                        set(idx.tolist())))
+    jobs = _jobs(campaign, store, planned, summaries)
     bar = _Progress(show, "replications", 0)
     try:
         out = run_replications(jobs, campaign.replications, seed=campaign.seed,
-                               link=campaign.link, engine=engine, backend=be,
-                               sink=_StoreSink(store), progress=bar)
+                               link=campaign.link,
+                               engine=resolve_engine(campaign.engine, campaign.link),
+                               backend=be, sink=_StoreSink(store), progress=bar)
     finally:
         bar.close()
     rec.replications_run += out.replications_run

@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -75,6 +75,18 @@ class Estimate:
         ``t_{(1+confidence)/2, n-1} se``.
     confidence : float
         Two-sided level of the interval.
+    estimator : str
+        ``"naive"`` or ``"importance"`` (:mod:`aoi_des.experiments.estimators`).
+    events : int or None
+        Replications that carry information about the rare event: those
+        whose total differs from the all-success total (None: every one).
+    effective_sample_size : float or None
+        ``(sum w)^2 / sum w^2`` over those replications, for importance
+        sampling (None for naive sampling).
+    reliable : bool
+        Whether the interval can be trusted (see ``note`` when not).
+    note : str
+        Why the interval is flagged, in words ("" when reliable).
     """
 
     n: int
@@ -85,6 +97,11 @@ class Estimate:
     ci_high: float
     half_width: float
     confidence: float = 0.95
+    estimator: str = "naive"
+    events: int | None = None
+    effective_sample_size: float | None = None
+    reliable: bool = True
+    note: str = ""
 
     @property
     def relative_half_width(self) -> float:
@@ -103,11 +120,13 @@ class Estimate:
         return math.copysign(math.inf, diff)
 
     def record(self) -> dict[str, Any]:
-        """The columns of a summary table: ``replications``, ``mean``, ..., ``confidence``."""
+        """The columns of a summary table: ``replications``, ``mean``, ..., ``note``."""
         return {"replications": self.n, "mean": self.mean, "std": self.std, "se": self.se,
                 "ci_low": self.ci_low, "ci_high": self.ci_high,
                 "half_width": self.half_width, "relative_half_width": self.relative_half_width,
-                "confidence": self.confidence}
+                "confidence": self.confidence, "estimator": self.estimator,
+                "events": self.events, "effective_sample_size": self.effective_sample_size,
+                "reliable": self.reliable, "note": self.note}
 
 
 def _check_confidence(confidence: float) -> float:
@@ -130,19 +149,26 @@ def estimate(values: Any, confidence: float = 0.95) -> Estimate:
     Returns
     -------
     Estimate
-        NaN spread and interval for fewer than two values.
+        NaN spread and interval for fewer than two values. A sample whose
+        values are all equal has no interval either (NaN bounds, flagged
+        unreliable): a zero-width interval is never presented as one.
     """
     confidence = _check_confidence(confidence)
     x = np.asarray(values, dtype=np.float64).reshape(-1)
     n = int(x.size)
     nan = math.nan
     if n == 0:
-        return Estimate(0, nan, nan, nan, nan, nan, nan, confidence)
+        return Estimate(0, nan, nan, nan, nan, nan, nan, confidence, reliable=False,
+                        note="no replication")
     mean = float(np.mean(x))
     if n < 2:
-        return Estimate(n, mean, nan, nan, nan, nan, nan, confidence)
+        return Estimate(n, mean, nan, nan, nan, nan, nan, confidence, reliable=False,
+                        note="one replication: no interval")
     std = float(np.std(x, ddof=1))
     se = std / math.sqrt(n)
+    if std == 0.0:
+        return Estimate(n, mean, std, se, nan, nan, nan, confidence, reliable=False,
+                        note="every replication gave the same value: no interval")
     hw = t_quantile(confidence, n) * se
     return Estimate(n, mean, std, se, mean - hw, mean + hw, hw, confidence)
 
@@ -204,26 +230,29 @@ class Replications:
         """The first replication count at which the rule is judged."""
         return int(self.min if self.sequential else self.count or 0)
 
-    def judge(self, samples: Sequence[Any]) -> tuple[bool, bool, int]:
-        """Judge the rule at the checkpoint ``c = len(samples[k])`` (equal for every member).
+    def judge(self, estimates: Sequence[Estimate]) -> tuple[bool, bool, int]:
+        """Judge the rule at the checkpoint ``c`` (the members' common replication count).
 
         Parameters
         ----------
-        samples : sequence of array_like
-            Per member, the total AoI of replications ``0..c-1`` [slots].
+        estimates : sequence of Estimate
+            Per member, the estimate of its mean total AoI from replications
+            ``0..c-1`` (all with ``n = c``).
 
         Returns
         -------
         stop, target_met, next_checkpoint : bool, bool, int
             ``next_checkpoint`` is ``c`` when stopping; a fixed count's
-            target is the count itself, met when it is reached.
+            target is the count itself, met when it is reached. A sequential
+            target is met only when every member's interval is reliable
+            (enough failure events) as well as narrow enough.
         """
-        c = len(samples[0]) if samples else 0
+        c = int(estimates[0].n) if estimates else 0
         if not self.sequential:
             count = int(self.count or 0)
             return c >= count, True, max(c, count)
         target = float(self.relative_half_width or 0.0)
-        widths = [estimate(x, self.confidence).relative_half_width for x in samples]
+        widths = [e.relative_half_width if e.reliable else math.inf for e in estimates]
         worst = max((w if math.isfinite(w) else math.inf for w in widths), default=math.inf)
         if c >= self.min and worst <= target:
             return True, True, c
@@ -234,24 +263,25 @@ class Replications:
         nxt = max(c + self.batch, min(MAX_GROWTH * c, math.ceil(need)))
         return False, False, int(min(self.max, max(nxt, self.min)))
 
-    def replay(self, prefixes: Sequence[Any]) -> tuple[bool, bool, int]:
-        """Replay the checkpoints on stored prefixes: ``(done, target_met, n)``.
+    def replay(self, have: int, estimates_at: Callable[[int], Sequence[Estimate]]
+               ) -> tuple[bool, bool, int]:
+        """Replay the checkpoints on a stored prefix: ``(done, target_met, n)``.
 
         Parameters
         ----------
-        prefixes : sequence of array_like
-            Per member, the total AoI of the stored contiguous prefix
-            ``0..m-1`` of replications (the shortest member bounds the replay).
+        have : int
+            Length of the members' common stored prefix ``0..have-1``.
+        estimates_at : callable
+            ``estimates_at(c)``: the members' estimates from replications ``0..c-1``.
 
         Returns
         -------
         done, target_met, n
             ``n`` is the final count when done, else the next checkpoint to reach.
         """
-        have = min((len(p) for p in prefixes), default=0)
         c = self.first_checkpoint()
         while c <= have:
-            stop, met, nxt = self.judge([np.asarray(p)[:c] for p in prefixes])
+            stop, met, nxt = self.judge(estimates_at(c))
             if stop:
                 return True, met, c
             c = nxt

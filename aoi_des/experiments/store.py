@@ -24,7 +24,9 @@ Tables
 ``replications``
     One row per (point, policy, replication): ``total_aoi`` [slots],
     ``task_aoi`` and ``peak_aoi`` (JSON lists, one value per task [slots]),
-    ``attempted``, ``successful``, ``delivered``, ``engine``.
+    ``attempted``, ``successful``, ``delivered``, ``engine`` and
+    ``log_weight`` (the replication's log likelihood ratio under importance
+    sampling, 0 for naive sampling). Schema version 2 added ``log_weight``.
 ``runs``
     One row per execution: start and end times [UTC ISO 8601], status
     (``running``, ``complete``, ``partial``, ``interrupted``, ``error``),
@@ -55,7 +57,7 @@ from aoi_des.errors import StoreError
 from aoi_des.experiments.versions import code_versions
 
 FORMAT = "aoi-des-campaign-store"
-SCHEMA_VERSION = "1"
+SCHEMA_VERSION = "2"
 SQLITE_HEADER = b"SQLite format 3\x00"
 
 _SCHEMA = """
@@ -94,6 +96,7 @@ CREATE TABLE replications (
     successful INTEGER NOT NULL,
     delivered INTEGER NOT NULL,
     engine TEXT,
+    log_weight REAL NOT NULL DEFAULT 0,
     PRIMARY KEY (point, policy, replication)
 ) WITHOUT ROWID;
 CREATE TABLE runs (
@@ -279,19 +282,20 @@ class CampaignStore:
         att = np.asarray(result.attempted, dtype=np.int64)
         suc = np.asarray(result.successful, dtype=np.int64)
         dlv = np.asarray(result.delivered, dtype=np.int64)
+        lw = np.asarray(result.log_weight, dtype=float)
         engine = str(getattr(result, "engine", ""))
         # JSON lists of integers, written directly (json.dumps costs 5x more).
         task_txt = ["[" + ",".join(map(str, r)) + "]" for r in task.tolist()]
         peak_txt = ["[" + ",".join(map(str, r)) + "]" for r in peak.tolist()]
         rows = list(zip([point] * len(rep), [policy] * len(rep), rep.tolist(), tot.tolist(),
                         task_txt, peak_txt, att.tolist(), suc.tolist(), dlv.tolist(),
-                        [engine] * len(rep), strict=True))
+                        [engine] * len(rep), lw.tolist(), strict=True))
         with self._tx():
             before = self.con.total_changes
             self.con.executemany(
                 "INSERT OR IGNORE INTO replications (point, policy, replication, total_aoi, "
-                "task_aoi, peak_aoi, attempted, successful, delivered, engine) "
-                "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)", rows)
+                "task_aoi, peak_aoi, attempted, successful, delivered, engine, log_weight) "
+                "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)", rows)
             return self.con.total_changes - before
 
     def replication_indices(self, point: int, policy: str) -> np.ndarray:
@@ -309,15 +313,31 @@ class CampaignStore:
             out.setdefault((p, pol), []).append(r)
         return {k: np.array(v, dtype=np.int64) for k, v in out.items()}
 
-    def total_aoi(self, point: int, policy: str, stop: int | None = None) -> np.ndarray:
-        """Total AoI of replications 0..stop-1 that are stored, in index order [slots]."""
-        q = "SELECT total_aoi FROM replications WHERE point = ? AND policy = ?"
+    def samples(self, point: int, policy: str, stop: int | None = None
+                ) -> tuple[np.ndarray, np.ndarray]:
+        """Total AoI [slots] and log-weight of the stored replications ``0..stop-1``, in order."""
+        q = "SELECT total_aoi, log_weight FROM replications WHERE point = ? AND policy = ?"
         args: tuple[Any, ...] = (point, policy)
         if stop is not None:
             q += " AND replication < ?"
             args = (*args, int(stop))
         rows = self.con.execute(q + " ORDER BY replication", args).fetchall()
-        return np.array([r[0] for r in rows], dtype=np.int64)
+        return (np.array([r[0] for r in rows], dtype=np.int64),
+                np.array([r[1] for r in rows], dtype=float))
+
+    def total_aoi(self, point: int, policy: str, stop: int | None = None) -> np.ndarray:
+        """Total AoI of replications 0..stop-1 that are stored, in index order [slots]."""
+        return self.samples(point, policy, stop)[0]
+
+    def task_samples(self, point: int, policy: str, stop: int | None = None) -> np.ndarray:
+        """Per-task total AoI of the stored replications ``0..stop-1``, shape (n, N) [slots]."""
+        q = "SELECT task_aoi FROM replications WHERE point = ? AND policy = ?"
+        args: tuple[Any, ...] = (point, policy)
+        if stop is not None:
+            q += " AND replication < ?"
+            args = (*args, int(stop))
+        rows = self.con.execute(q + " ORDER BY replication", args).fetchall()
+        return np.array([json.loads(r[0]) for r in rows], dtype=np.int64)
 
     def count(self) -> int:
         return int(self.con.execute("SELECT COUNT(*) FROM replications").fetchone()[0])
@@ -326,7 +346,8 @@ class CampaignStore:
         """All rows of ``replications`` as a DataFrame (JSON columns decoded to lists)."""
         df = pd.read_sql_query(
             "SELECT point, policy, replication, total_aoi, task_aoi, peak_aoi, attempted, "
-            "successful, delivered, engine FROM replications ORDER BY point, policy, replication",
+            "successful, delivered, engine, log_weight FROM replications "
+            "ORDER BY point, policy, replication",
             self.con)
         df["task_aoi"] = [json.loads(x) for x in df["task_aoi"]]
         df["peak_aoi"] = [json.loads(x) for x in df["peak_aoi"]]

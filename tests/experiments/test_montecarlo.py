@@ -165,26 +165,27 @@ def test_paper_scenario_matches_exact_expectation(paper_dp_8000) -> None:
 def test_small_scenarios_match_exact_and_show_where_the_approximation_breaks(
         small_plans, capsys) -> None:
     n = 20_000
-    lines = ["p_th   min P   (approx-exact)/exact  approx-sim [95% CI]          dev_exact_se"]
+    lines = ["p_th   min P   (approx-exact)/exact  approx-sim [95% CI]          dev_exact_se  "
+             "estimator"]
     for p_th, plan in small_plans.items():
         res = simulate(plan.scenario, replications=n, seed=23, plans={"dp": plan}, n_jobs=1)
         row = res.summary.iloc[0]
+        assert row.reliable, (p_th, row.note)
         # Simulation agrees with the exact expectation (99.9 % interval).
         assert abs(row.dev_exact_se) <= z999(n), p_th
         # The approximation forgets that a failure leaves older data: it is an
         # upper bound of the expectation.
         assert row.expected_approx >= row.expected_exact - 1e-6 * row.expected_exact
-        d = estimate(row.expected_approx - res.replications.total_aoi.to_numpy())
         min_p = min(c.success_probability for c in plan.cycles)
         rel = (row.expected_approx - row.expected_exact) / row.expected_exact
-        lines.append(f"{p_th:<6} {min_p:.4f}  {rel:+.3e}            {d.mean:+.4g} "
-                     f"[{d.ci_low:+.4g}, {d.ci_high:+.4g}]  {row.dev_exact_se:+.2f}")
-        if p_th <= 0.9:
-            # Breakdown: the approximation lies far above the simulated mean.
-            assert row.dev_approx_se < -z999(n), p_th
-        if p_th >= 0.9999:
-            # P ~ 1: the approximation is indistinguishable from the simulation.
-            assert abs(row.dev_approx_se) <= z999(n)
+        lo, hi = row.expected_approx - row.ci_high, row.expected_approx - row.ci_low
+        lines.append(f"{p_th:<6} {min_p:.4f}  {rel:+.3e}            "
+                     f"{row.expected_approx - row['mean']:+.4g} [{lo:+.4g}, {hi:+.4g}]  "
+                     f"{row.dev_exact_se:+.2f}         {row.estimator}")
+        # The approximation's bias is resolved at every p_th: above the
+        # simulated mean by more than the 99.9 % interval (with importance
+        # sampling at high p_th, where naive sampling sees almost no failure).
+        assert row.dev_approx_se < -z999(n), p_th
     with capsys.disabled():
         print("\nP ~ 1 approximation error by p_th (small scenario, dp plan):")
         print("\n".join(lines))
@@ -237,7 +238,7 @@ def test_sequential_stopping_judged_on_the_prefix() -> None:
     rule = Replications(None, 0.005, 100, 200_000, 100)
     m = 100
     while True:
-        stop, _, nxt = rule.judge([totals[:m]])
+        stop, _, nxt = rule.judge([estimate(totals[:m])])
         if stop:
             break
         m = nxt
@@ -272,22 +273,25 @@ def test_sequential_stopping_waits_for_every_policy() -> None:
 def test_result_tables_json_and_files(small_plans, tmp_path) -> None:
     plan = small_plans[0.99]
     sc = plan.scenario
-    res = simulate(sc, "all", replications=500, seed=4, n_jobs=1, plans={"dp": plan})
+    res = simulate(sc, "all", replications=500, seed=4, n_jobs=1, plans={"dp": plan},
+                   estimator="naive")
     assert list(res.plan) == ["dp", "greedy", "random"]
     assert res.plan["random"].seed == 4
     assert list(res.replications.columns) == [
         "policy", "replication", "total_aoi", "task_aoi_near", "task_aoi_far",
-        "peak_aoi_near", "peak_aoi_far", "attempted", "successful", "delivered"]
+        "peak_aoi_near", "peak_aoi_far", "attempted", "successful", "delivered", "log_weight"]
+    assert (res.replications.log_weight == 0).all()
     assert len(res.replications) == 1500
     assert (res.replications.total_aoi
             == res.replications.task_aoi_near + res.replications.task_aoi_far).all()
     assert list(res.summary.columns) == [
         "policy", "replications", "mean", "std", "se", "ci_low", "ci_high", "half_width",
-        "relative_half_width", "confidence", "target_met", "expected_exact", "expected_approx",
+        "relative_half_width", "confidence", "estimator", "events", "effective_sample_size",
+        "reliable", "note", "target_met", "expected_exact", "expected_approx",
         "dev_exact_se", "dev_approx_se"]
     assert list(res.paired.columns) == ["policy_a", "policy_b", "diff_n", "diff_mean",
                                         "diff_std", "diff_se", "diff_ci_low", "diff_ci_high",
-                                        "confidence"]
+                                        "confidence", "estimator"]
     assert res.paired[["policy_a", "policy_b"]].values.tolist() == [
         ["dp", "greedy"], ["dp", "random"], ["greedy", "random"]]
     reps = res.replications.set_index(["policy", "replication"]).total_aoi
@@ -334,7 +338,8 @@ def test_zero_cycle_plan() -> None:
 def test_stochastic_links_end_to_end(paper_dp_8000, capsys) -> None:
     sc, plan = paper_dp_8000
     n = 120
-    mean = simulate(sc, plans={"dp": plan}, replications=n, seed=13, n_jobs=1)
+    mean = simulate(sc, plans={"dp": plan}, replications=n, seed=13, n_jobs=1,
+                    estimator="naive")
     lines = []
     for link in ("los-nlos", "los-nlos-shadowing"):
         res = simulate(sc, plans={"dp": plan}, replications=n, seed=13, link=link, n_jobs=1)
@@ -350,6 +355,9 @@ def test_stochastic_links_end_to_end(paper_dp_8000, capsys) -> None:
         assert (r.successful.to_numpy()[same] == m.successful.to_numpy()[same]).all()
         d = paired_difference(r.total_aoi.to_numpy(), m.total_aoi.to_numpy())
         base = mean.summary["mean"][0]
+        # The result carries the same comparison: against the mean link, paired.
+        eff = res.link_effect.set_index("policy").loc["dp"]
+        assert (eff.diff_mean, eff.diff_ci_low, eff.mean_link_mean) == (d.mean, d.ci_low, base)
         lines.append(f"{link:>20}: total AoI change vs mean link {100 * d.mean / base:+.3f} % "
                      f"[{100 * d.ci_low / base:+.3f}, {100 * d.ci_high / base:+.3f}] "
                      f"(95 % CI, paired, n = {n})")

@@ -22,6 +22,7 @@ from aoi_des.engines.chunk import payload, simulate_chunk
 from aoi_des.experiments import replications as rp
 from aoi_des.experiments.backends import open_backend
 from aoi_des.experiments.campaign import campaign_from_dict
+from aoi_des.experiments.estimators import SampleEstimator
 from aoi_des.experiments.reports import campaign_paired, campaign_summary, replications_frame
 from aoi_des.experiments.runner import run_campaign
 from aoi_des.experiments.stats import Replications
@@ -81,9 +82,12 @@ def test_simulate_is_a_one_point_campaign_precision_target(tmp_path: Path) -> No
     assert 50 < n < 5000 and res.summary.target_met.all()  # stopped by the rule, not a bound
     # The stopping point is the first checkpoint whose prefix meets the target.
     r = Replications(None, 0.0005, 50, 5000, 50)
-    totals = [res.replications[res.replications.policy == p].total_aoi.to_numpy()
-              for p in POLICIES]
-    assert r.replay(totals) == (True, True, n)
+    rows = [res.replications[res.replications.policy == p] for p in POLICIES]
+    samples = [(x.total_aoi.to_numpy(), x.log_weight.to_numpy()) for x in rows]
+    sampling = [res.metadata["plans"][p]["sampling"] for p in POLICIES]
+    est = [SampleEstimator(s["estimator"], s["all_success_total"]) for s in sampling]
+    pairs = list(zip(est, samples, strict=True))
+    assert r.replay(n, lambda c: [e(x[:c], w[:c]) for e, (x, w) in pairs]) == (True, True, n)
 
 
 class _Sink:
@@ -98,9 +102,14 @@ class _Sink:
         self.rows.setdefault(job.key, []).append(chunk)
 
     def totals(self, job: rp.Job, stop: int) -> np.ndarray:
+        return self.samples(job, stop)[0]
+
+    def samples(self, job: rp.Job, stop: int) -> tuple[np.ndarray, np.ndarray]:
         parts = sorted(self.rows.get(job.key, []), key=lambda c: int(c.replication[0]))
-        x = np.concatenate([c.total_aoi for c in parts]) if parts else np.zeros(0, np.int64)
-        return x[:stop]
+        if not parts:
+            return np.zeros(0, np.int64), np.zeros(0)
+        return (np.concatenate([c.total_aoi for c in parts])[:stop],
+                np.concatenate([c.log_weight for c in parts])[:stop])
 
     def finish(self, jobs: Any, replications: int, target_met: bool) -> None:
         for j in jobs:

@@ -26,7 +26,9 @@ def test_estimate_and_paired_difference() -> None:
     assert math.isnan(estimate([3.0]).std)
     a = np.array([10, 12, 15], dtype=np.int64)
     d = paired_difference(a, a - 2)
-    assert (d.mean, d.std, d.half_width) == (2.0, 0.0, 0.0)
+    # All equal: no interval at all (never a zero-width one), flagged.
+    assert (d.mean, d.std) == (2.0, 0.0) and math.isnan(d.half_width)
+    assert not d.reliable and "same value" in d.note
     with pytest.raises(SimulationError, match="shape"):
         paired_difference(a, a[:2])
 
@@ -35,16 +37,17 @@ def test_stop_rule_checkpoints() -> None:
     r = Replications(None, 0.01, 10, 1000, 10)
     rng = np.random.default_rng(0)
     x = 100 + rng.normal(0, 10, 1000)  # cv 0.1: needs about (1.96 * 0.1 / 0.01)^2 = 384
-    stop, met, nxt = r.judge([x[:10]])
+    stop, met, nxt = r.judge([estimate(x[:10])])
     assert not stop and 20 <= nxt <= 40  # at most 4x
-    done, met, n = r.replay([x])
+    done, met, n = r.replay(len(x), lambda c: [estimate(x[:c])])
     assert done and met and 300 < n < 600
     # the maximum stops without meeting the target
     r2 = Replications(None, 0.001, 10, 50, 10)
-    assert r2.replay([x]) == (True, False, 50)
+    assert r2.replay(len(x), lambda c: [estimate(x[:c])]) == (True, False, 50)
     # a fixed count is one checkpoint
-    assert Replications(30, None, 30, 30, 30).replay([x[:30]]) == (True, True, 30)
-    assert Replications(30, None, 30, 30, 30).replay([x[:29]]) == (False, False, 30)
+    fixed = Replications(30, None, 30, 30, 30)
+    assert fixed.replay(30, lambda c: [estimate(x[:c])]) == (True, True, 30)
+    assert fixed.replay(29, lambda c: [estimate(x[:c])]) == (False, False, 30)
 
 
 def test_t_quantile_is_students() -> None:

@@ -25,6 +25,7 @@ from aoi_des.config.schema import bundled_dir
 from aoi_des.errors import AoiDesError
 from aoi_des.experiments import replications, runner
 from aoi_des.experiments.campaign import campaign_from_dict, load_campaign
+from aoi_des.experiments.estimators import SampleEstimator
 from aoi_des.experiments.reports import campaign_status, replications_frame
 from aoi_des.experiments.runner import run_campaign
 from aoi_des.experiments.stats import Replications
@@ -252,11 +253,14 @@ def test_sequential_stopping_resumes_to_the_same_result(tmp_path: Path,
     run_campaign(c, ref, n_jobs=1, progress=False)
     with open_store(ref) as st:
         final = {(p.point, p.policy): (p.replications, p.target_met) for p in st.plans()}
+        sampling = {(p.point, p.policy): p.plan["sampling"] for p in st.plans()}
         r = Replications(None, 0.004, 20, 400, 20)
         for (pt, pol), (n, met) in final.items():
-            x = st.total_aoi(pt, pol)
+            x, w = st.samples(pt, pol)
             assert x.size == n  # nothing stored past the stopping point
-            assert r.replay([x]) == (True, met, n)
+            s = sampling[(pt, pol)]
+            e = SampleEstimator(s["estimator"], s["all_success_total"])
+            assert r.replay(n, lambda c, x=x, w=w, e=e: [e(x[:c], w[:c])]) == (True, met, n)
     # p_th = 0.5 needs more than the minimum (cv ~2.6%: about 165); 0.99 hardly varies.
     assert 100 < final[(0, "greedy")][0] < 400 and final[(0, "greedy")][1]
 

@@ -1,0 +1,162 @@
+"""Importance sampling of failed updates: the tilted measure and its likelihood ratios.
+
+At high ``p_th`` a failed update is rare: with ``p_th = 0.9999`` and a dozen
+cycles, about one replication in 4000 sees one, so a naive sample of a few
+thousand replications often has none, and its interval has zero width. The
+importance estimator samples each update's failure with a larger, *tilted*
+probability ``q~_i`` instead of its true ``q_i = (1 - p_i)^omega_i``
+(eq. (3): every attempt fails), and weights each replication by its
+likelihood ratio
+
+    W = prod_i (q_i / q~_i)^[update i failed] ((1 - q_i) / (1 - q~_i))^[it succeeded],
+
+so that ``E~[W X] = E[X]`` for any function ``X`` of the outcomes.
+
+The tilt (:func:`choose_tilt`)
+------------------------------
+The failure probabilities of the cycles whose outcome matters (delivered by
+``T``, at least one attempt) are multiplied by one factor ``c >= 1``, each
+capped at :data:`MAX_TILTED`, with ``c`` chosen so that the expected number
+of failed updates per replication under the tilt is ``target`` (default
+:data:`DEFAULT_TARGET` = 1: about 63% of replications then see a failure).
+This is the standard heuristic of rare-event importance sampling -- change
+the measure so that the rare event becomes typical, by an exponential
+(here: proportional) tilt of the probabilities that drive it [1, Ch. VI],
+[2, Ch. 2] -- with the cap keeping every weight ``(1 - q)/(1 - q~)`` of a
+success at most 2. When failures are not rare (``sum q_i >= target``) the
+tilt is the identity and the estimator is the naive one.
+
+Random numbers: under the tilt a replication draws one uniform ``v_i`` per
+executed cycle from its sensing stream (:mod:`aoi_des.engines.streams`), in
+plan order; update ``i`` fails iff ``v_i < q~_i``. Both engines follow this
+rule, so they give identical outcomes and weights.
+
+References
+----------
+.. [1] S. Asmussen and P. W. Glynn, *Stochastic Simulation: Algorithms and
+   Analysis*, Springer, 2007, Chapter VI (rare-event simulation).
+.. [2] G. Rubino and B. Tuffin (eds.), *Rare Event Simulation using Monte
+   Carlo Methods*, Wiley, 2009, Chapter 2.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from aoi_des.errors import SimulationError
+from aoi_des.model.arrays import FloatArray
+
+__all__ = ["DEFAULT_TARGET", "MAX_TILTED", "Tilt", "choose_tilt", "failure_probabilities"]
+
+#: Expected failed updates per replication under the automatic tilt.
+DEFAULT_TARGET = 1.0
+#: Largest tilted failure probability of one update.
+MAX_TILTED = 0.5
+
+
+def failure_probabilities(attempt_probability: ArrayLike, attempts: ArrayLike) -> FloatArray:
+    """``q = (1 - p)^omega``: every attempt of an update fails (eq. (3)) [-].
+
+    Computed as ``exp(omega log1p(-p))``; 1 for ``omega = 0``, 0 for ``p = 1``.
+    """
+    p = np.asarray(attempt_probability, dtype=float)
+    w = np.asarray(attempts, dtype=float)
+    with np.errstate(divide="ignore"):
+        q = np.exp(w * np.log1p(-np.minimum(p, 1.0)))
+    return np.asarray(np.where(w > 0, np.where(p >= 1.0, 0.0, q), 1.0), dtype=float)
+
+
+@dataclass(frozen=True)
+class Tilt:
+    """The tilted failure probabilities of a plan's executed cycles, in plan order.
+
+    Attributes
+    ----------
+    failure : ndarray, shape (n,)
+        ``q_i``, the true failure probability of each executed cycle's update [-].
+    tilted : ndarray, shape (n,)
+        ``q~_i``, the probability it fails under the tilt [-] (``q_i`` where not tilted).
+    log_lr_fail, log_lr_success : ndarray, shape (n,)
+        ``log(q_i / q~_i)`` and ``log((1 - q_i) / (1 - q~_i))``: the log-weight a
+        failure or a success contributes (0 where not tilted).
+    target : float
+        The expected number of failed updates per replication asked for.
+    factor : float
+        ``c``: the multiplier of the failure probabilities (1: no tilt).
+    """
+
+    failure: NDArray[np.float64]
+    tilted: NDArray[np.float64]
+    log_lr_fail: NDArray[np.float64]
+    log_lr_success: NDArray[np.float64]
+    target: float
+    factor: float
+
+    @property
+    def n_cycles(self) -> int:
+        """Executed cycles (one uniform each per replication)."""
+        return int(self.failure.size)
+
+    @property
+    def identity(self) -> bool:
+        """Whether nothing is tilted (the estimator is then the naive one)."""
+        return bool(np.array_equal(self.failure, self.tilted))
+
+    def expected_failures(self) -> float:
+        """Expected failed updates per replication under the tilt (tilted cycles only)."""
+        return float(np.sum(np.where(self.tilted != self.failure, self.tilted, 0.0)))
+
+
+def _factor(q: NDArray[np.float64], target: float, cap: float) -> float:
+    # sum_i min(cap, c q_i) is continuous and increasing in c: bisection on log c.
+    if q.size == 0 or float(q.sum()) >= target:
+        return 1.0
+    if cap * q.size <= target:
+        return cap / float(q.min())
+    lo, hi = 0.0, math.log(cap / float(q.min()))
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if float(np.minimum(cap, math.exp(mid) * q).sum()) < target:
+            lo = mid
+        else:
+            hi = mid
+    return math.exp(hi)
+
+
+def choose_tilt(failure: ArrayLike, relevant: ArrayLike, target: float = DEFAULT_TARGET,
+                cap: float = MAX_TILTED) -> Tilt:
+    """The proportional tilt of the module docstring.
+
+    Parameters
+    ----------
+    failure : array_like, shape (n,)
+        ``q_i`` of each executed cycle [-].
+    relevant : array_like of bool, shape (n,)
+        Cycles whose outcome matters (tilted); the others keep ``q_i``.
+    target : float
+        Expected failed updates per replication under the tilt, > 0.
+    cap : float
+        Largest tilted probability, in (0, 1).
+
+    Returns
+    -------
+    Tilt
+    """
+    if isinstance(target, bool) or not isinstance(target, int | float) \
+            or not math.isfinite(target) or target <= 0:
+        raise SimulationError("tilt", target, "must be a positive number (the expected "
+                              "failed updates per replication under the tilt)")
+    q = np.asarray(failure, dtype=float)
+    rel = np.asarray(relevant, dtype=bool) & (q > 0.0) & (q < cap)
+    c = _factor(q[rel], float(target), cap)
+    tilted = np.where(rel, np.minimum(cap, c * q), q)
+    tilted = np.where(rel, np.maximum(tilted, q), q)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lf = np.where(rel, np.log(q) - np.log(tilted), 0.0)
+        ls = np.where(rel, np.log1p(-q) - np.log1p(-tilted), 0.0)
+    return Tilt(q, np.asarray(tilted, dtype=float), np.asarray(lf, dtype=float),
+                np.asarray(ls, dtype=float), float(target), float(c))
