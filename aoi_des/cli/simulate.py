@@ -22,6 +22,9 @@ FLAGS = {**SET_FLAGS, "policy": "--policy", "cycle_method": "--cycle-method",
          "confidence": "--confidence", "chunk_size": "--chunk-size", "batch": "--batch",
          "out": "--out", "estimator": "--estimator", "tilt": "--tilt"}
 
+#: Replications of a run without --precision.
+DEFAULT_REPLICATIONS = 2000
+
 DESCRIPTION = (
     "Plan the scenario with the given policies and simulate the plans over many sampled "
     "realizations. The total AoI of a realization is the sum, over the T slots of the "
@@ -36,8 +39,11 @@ def run(args: argparse.Namespace, sc: Scenario) -> SimulationResult:
     plans = None
     if args.cycle_method:
         plans = {p: plan(sc, p, seed=args.seed, cycle_method=args.cycle_method) for p in names}
+    replications = args.replications
+    if replications is None and args.precision is None:
+        replications = DEFAULT_REPLICATIONS
     return simulate(
-        sc, policy=names, replications=args.replications, seed=args.seed, n_jobs=args.jobs,
+        sc, policy=names, replications=replications, seed=args.seed, n_jobs=args.jobs,
         engine=args.engine, link=args.link, target_rel_halfwidth=args.precision,
         min_replications=args.min_replications, max_replications=args.max_replications,
         chunk_size=args.chunk_size, plans=plans, confidence=args.confidence, batch=args.batch,
@@ -117,14 +123,15 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _add_replications(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--replications", type=int, default=2000,
-                   help="number of replications without --precision (default 2000)")
+    p.add_argument("--replications", type=int, default=None,
+                   help=f"number of replications, not with --precision (default "
+                        f"{DEFAULT_REPLICATIONS})")
     p.add_argument("--precision", type=float, default=None, metavar="FRACTION",
                    help="sequential stopping: replicate until every policy's CI half-width is "
                         "at most this fraction of its mean, e.g. 0.005")
-    p.add_argument("--min-replications", type=int, default=100, metavar="N",
+    p.add_argument("--min-replications", type=int, default=None, metavar="N",
                    help="with --precision: replications before the first check (default 100)")
-    p.add_argument("--max-replications", type=int, default=100_000, metavar="N",
+    p.add_argument("--max-replications", type=int, default=None, metavar="N",
                    help="with --precision: stop there even if the precision is not reached "
                         "(default 100000)")
     p.add_argument("--batch", type=int, default=None, metavar="N",

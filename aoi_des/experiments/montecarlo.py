@@ -284,15 +284,17 @@ def _resolve_policies(policy: str | Sequence[str], plans: Mapping[str, Plan] | N
     return names
 
 
-def replication_rule(replications: Any = 1000, target_rel_halfwidth: Any = None,
-                     min_replications: Any = 100, max_replications: Any = 100_000,
+def replication_rule(replications: Any = None, target_rel_halfwidth: Any = None,
+                     min_replications: Any = None, max_replications: Any = None,
                      batch: Any = None, confidence: Any = 0.95) -> Replications:
     """The :class:`~aoi_des.experiments.stats.Replications` rule of ``simulate``'s arguments.
 
-    A fixed count ``replications`` without ``target_rel_halfwidth``;
-    otherwise sequential stopping between ``min_replications`` and
-    ``max_replications``, judged every ``batch`` replications at least
-    (default ``min_replications``).
+    A fixed count ``replications`` (default 1000) without
+    ``target_rel_halfwidth``; otherwise sequential stopping between
+    ``min_replications`` (default 100) and ``max_replications`` (default
+    100000), judged every ``batch`` replications at least (default
+    ``min_replications``). An argument that would have no effect -- a count
+    with a precision target, bounds or a batch without one -- is an error.
 
     Raises
     ------
@@ -304,13 +306,25 @@ def replication_rule(replications: Any = 1000, target_rel_halfwidth: Any = None,
         raise SimulationError("confidence", confidence, "must be a number in (0, 1)")
     conf = float(confidence)
     if target_rel_halfwidth is None:
-        n = check_integer("replications", replications, minimum=1)
+        for name, value in (("min_replications", min_replications),
+                            ("max_replications", max_replications), ("batch", batch)):
+            if value is not None:
+                raise SimulationError(name, value, "has no effect without a precision target "
+                                      "(`target_rel_halfwidth`)")
+        n = check_integer("replications", 1000 if replications is None else replications,
+                          minimum=1)
         return Replications(n, None, n, n, n, conf)
+    if replications is not None:
+        raise SimulationError("replications", replications, "has no effect with a precision "
+                              "target (`target_rel_halfwidth`): bound the run with "
+                              "`min_replications` and `max_replications`")
     tr = target_rel_halfwidth
     if isinstance(tr, bool) or not isinstance(tr, numbers.Real) or not 0.0 < float(tr) < 1.0:
         raise SimulationError("target_rel_halfwidth", tr, "must be a number in (0, 1)")
-    lo = check_integer("min_replications", min_replications, minimum=2)
-    hi = check_integer("max_replications", max_replications, minimum=lo)
+    lo = check_integer("min_replications", 100 if min_replications is None else min_replications,
+                       minimum=2)
+    hi = check_integer("max_replications",
+                       100_000 if max_replications is None else max_replications, minimum=lo)
     step = lo if batch is None else check_integer("batch", batch, minimum=1)
     return Replications(None, float(tr), lo, hi, step, conf)
 
@@ -333,14 +347,14 @@ def _plans(scenario: Scenario, names: list[str], plans: Mapping[str, Plan] | Non
 def simulate(
     scenario: Scenario,
     policy: str | Sequence[str] = "dp",
-    replications: int = 1000,
+    replications: int | None = None,
     seed: int = 0,
     n_jobs: int = -1,
     engine: str = "auto",
     link: str = "mean",
     target_rel_halfwidth: float | None = None,
-    min_replications: int = 100,
-    max_replications: int = 100_000,
+    min_replications: int | None = None,
+    max_replications: int | None = None,
     chunk_size: int | None = None,
     plans: Mapping[str, Plan] | None = None,
     trace: bool = False,
@@ -358,8 +372,8 @@ def simulate(
     policy : str or list of str
         ``"dp"``, ``"greedy"``, ``"random"``, a list of them, ``"all"``
         (``dp, greedy, random``), or keys of ``plans``.
-    replications : int
-        Number of replications ``>= 1`` (without ``target_rel_halfwidth``).
+    replications : int, optional
+        Number of replications ``>= 1`` (default 1000); not with ``target_rel_halfwidth``.
     seed : int
         Root seed ``>= 0`` of the replication streams; also the seed of the
         ``random`` policy's plan.
@@ -372,8 +386,9 @@ def simulate(
     target_rel_halfwidth : float, optional
         Sequential stopping: stop when the CI half-width of every policy's
         mean total AoI is at most this fraction of ``|mean|``, in (0, 1).
-    min_replications, max_replications : int
-        Bounds of the sequential run, ``2 <= min <= max``.
+    min_replications, max_replications : int, optional
+        Bounds of the sequential run, ``2 <= min <= max`` (default 100 and
+        100000); only with ``target_rel_halfwidth``.
     chunk_size : int, optional
         Replications per chunk; default from a timed pilot chunk. Results
         do not depend on it.
@@ -396,7 +411,8 @@ def simulate(
         ``trace``. The summary's ``estimator`` column says which ran.
     tilt : float, optional
         Expected failed updates per replication under the importance
-        sampling measure (default 1; :mod:`aoi_des.engines.importance`).
+        sampling measure (default 1; :mod:`aoi_des.engines.importance`);
+        not with ``estimator="naive"``.
 
     Returns
     -------
@@ -416,14 +432,16 @@ def simulate(
         chunk_size = check_integer("chunk_size", chunk_size, minimum=1)
     n_jobs = check_integer("n_jobs", n_jobs)
     names = _resolve_policies(policy, plans)
+    if tilt is not None and estimator == "naive":
+        raise SimulationError("tilt", tilt, "has no effect with the naive estimator")
+    if trace and estimator == "importance":
+        raise SimulationError("estimator", estimator, "traces show sample paths of the real "
+                              "measure: use the naive estimator with `trace`")
     t_plan = time.perf_counter()
     chosen = _plans(scenario, names, plans, seed)
     planning_s = time.perf_counter() - t_plan
     t_start = time.perf_counter()
     works = {name: payload(p, eng, link) for name, p in chosen.items()}
-    if trace and estimator == "importance":
-        raise SimulationError("estimator", estimator, "traces show sample paths of the real "
-                              "measure: use the naive estimator with `trace`")
     sampling = sampling_for(works, "naive" if trace else estimator, link,
                             rule.first_checkpoint(), rule.confidence, tilt)
     jobs = [Job(name, 0, w, estimator=sampling[name].estimator, tilt=sampling[name].tilt)

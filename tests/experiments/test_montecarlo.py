@@ -390,6 +390,13 @@ def test_stochastic_links_end_to_end(paper_dp_8000, capsys) -> None:
     ({"n_jobs": 0}, "n_jobs"),
     ({"target_rel_halfwidth": 0.01, "min_replications": 50, "max_replications": 10},
      "max_replications"),
+    # Arguments that would be silently ignored are refused instead.
+    ({"min_replications": 50}, "min_replications"),
+    ({"max_replications": 500}, "max_replications"),
+    ({"batch": 10}, "batch"),
+    ({"target_rel_halfwidth": 0.01, "replications": 400}, "replications"),
+    ({"estimator": "naive", "tilt": 2.0}, "tilt"),
+    ({"estimator": "importance", "trace": True}, "estimator"),
 ])
 def test_bad_input_raises_one_line_error(kwargs, argument) -> None:
     plan = periodic_plan(12, 3, 1, 0.5, 3)
