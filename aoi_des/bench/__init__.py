@@ -13,13 +13,16 @@ machine meanwhile (``other_load_cores``, from psutil when installed); a
 record then gives ``disturbed_repeats`` and ``ratio_quiet``, the median
 ratio over the undisturbed repeats (:mod:`aoi_des.bench.timing`).
 
-The nine measurements (names as in the output), each described in its module:
+The ten measurements (names as in the output), each described in its module:
 
 * :mod:`aoi_des.bench.simpy_engine`: ``simpy_overhead`` (the SimPy engine /
   bare SimPy, per event) and ``event_vs_slot`` (a slot-ticking model / the
   engine, with identical results);
 * :mod:`aoi_des.bench.vectorized`: ``vectorized_vs_simpy`` (replications per
   second) and ``vectorized_vs_rng_floor`` (the engine / drawing its uniforms);
+* :mod:`aoi_des.bench.importance`: ``importance_sampling`` (importance / naive
+  sampling, per replication, with the variance-reduction factor at
+  ``p_th = 0.9999``);
 * :mod:`aoi_des.bench.parallel`: ``parallel_speedup`` (1 worker / 2 loky
   workers, with the machine's own scaling);
 * :mod:`aoi_des.bench.memory`: ``memory_per_replication`` (marginal peak RSS);

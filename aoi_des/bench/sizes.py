@@ -26,7 +26,8 @@ class Sizes:
     check_replications : int
         Replications on which the slot reference and the engine are compared.
     vectorized_replications, des_replications : int
-        Per sample of ``vectorized_vs_simpy`` and ``vectorized_vs_rng_floor``.
+        Per sample of ``vectorized_vs_simpy`` and ``vectorized_vs_rng_floor``
+        (the vectorized count also per sample of ``importance_sampling``).
     per_generator_replications : int
         Per sample of the per-replication-Generator floor.
     parallel_work_s : float
@@ -37,6 +38,9 @@ class Sizes:
         Work of one engine-scaling process (``simulate_chunk``, SimPy) alone [s].
     memory_vectorized, memory_des : tuple of int
         (small, large) replication counts of ``memory_per_replication``.
+    importance_naive_replications, importance_replications : int
+        Naive (at least; raised until it holds failures) and importance
+        replications whose variances ``importance_sampling`` compares.
     paper_horizon, paper_tasks : int or None
         Horizon and number of tasks (the first ones) of the paper scenario in
         ``planner`` (None: the scenario's).
@@ -61,6 +65,8 @@ class Sizes:
     engine_scaling_s: float
     memory_vectorized: tuple[int, int]
     memory_des: tuple[int, int]
+    importance_naive_replications: int
+    importance_replications: int
     paper_horizon: int | None
     paper_tasks: int | None
     large_tasks: int
@@ -74,7 +80,8 @@ FULL = Sizes(
     repeats=5, engine_replications=500, reference_replications=3, check_replications=5,
     vectorized_replications=100_000, des_replications=500, per_generator_replications=2000,
     parallel_work_s=20.0, busy_loop_s=1.0, engine_scaling_s=5.0,
-    memory_vectorized=(10_000, 1_000_000), memory_des=(1_000, 100_000), paper_horizon=None,
+    memory_vectorized=(10_000, 1_000_000), memory_des=(1_000, 100_000),
+    importance_naive_replications=100_000, importance_replications=10_000, paper_horizon=None,
     paper_tasks=None, large_tasks=20, large_horizon=100_000, transmission_scalar_runs=100,
     transmission_vector_runs=6, campaign_overrides=None,
 )
@@ -85,7 +92,8 @@ QUICK = Sizes(
     repeats=5, engine_replications=20, reference_replications=1, check_replications=2,
     vectorized_replications=10_000, des_replications=50, per_generator_replications=300,
     parallel_work_s=0.3, busy_loop_s=0.1, engine_scaling_s=0.2, memory_vectorized=(1_000, 100_000),
-    memory_des=(100, 1_000), paper_horizon=3000, paper_tasks=2, large_tasks=3,
+    memory_des=(100, 1_000), importance_naive_replications=20_000, importance_replications=2_000,
+    paper_horizon=3000, paper_tasks=2, large_tasks=3,
     large_horizon=3000, transmission_scalar_runs=40, transmission_vector_runs=3,
     campaign_overrides={
         "fig1_total_time": {"grid.timing.horizon_slots": [10_000], **_QUICK_REPS},

@@ -16,6 +16,7 @@ from aoi_des import Plan
 from aoi_des import plan as make_plan
 
 from .end_to_end import end_to_end
+from .importance import importance_sampling
 from .machine import load_average, machine_info
 from .memory import memory_per_replication
 from .parallel import parallel_speedup
@@ -38,8 +39,9 @@ __all__ = [
     "slot_reference",
 ]
 
-#: The measurements that do not simulate the paper scenario's dp plan.
-_WITHOUT_PLAN = ("planner", "scalar_transmission", "end_to_end")
+#: The measurements that do not simulate the paper scenario's dp plan (importance_sampling
+#: plans its own, at p_th 0.9999).
+_WITHOUT_PLAN = ("importance_sampling", "planner", "scalar_transmission", "end_to_end")
 
 _Runner = Callable[[Plan, Sizes, Path], dict[str, Any]]
 
@@ -49,6 +51,7 @@ _RUNNERS: dict[str, _Runner] = {
     "event_vs_slot": lambda plan, s, tmp: event_vs_slot(plan, s),
     "vectorized_vs_simpy": lambda plan, s, tmp: vectorized_vs_simpy(plan, s),
     "vectorized_vs_rng_floor": lambda plan, s, tmp: vectorized_vs_rng_floor(plan, s),
+    "importance_sampling": lambda plan, s, tmp: importance_sampling(s),
     "parallel_speedup": parallel_speedup,
     "memory_per_replication": memory_per_replication,
     "planner": lambda plan, s, tmp: planner(s),

@@ -72,10 +72,29 @@ def _transmission_lines(m: dict[str, Any]) -> list[str]:
             f"differ by at most {'-' if gap is None else f'{gap:.2g}'} of the need"]
 
 
+def _g(x: float | None, fmt: str = ".3g") -> str:
+    return "-" if x is None else format(x, fmt)
+
+
+def _importance_lines(m: dict[str, Any]) -> list[str]:
+    nv, im, ex = m["naive"], m["importance"], m["exact"]
+    return [f"  variance-reduction factor at p_th {m['p_th']:g}: "
+            f"{_g(m['variance_reduction_factor'])} sampled (naive {nv['replications']} "
+            f"replications, {nv['events']} failing; importance {im['replications']}, "
+            f"{im['events']} failing, effective sample size "
+            f"{_g(im['effective_sample_size'])}), {_g(m['variance_reduction_factor_exact'])} "
+            f"exact",
+            f"  efficiency per second (factor / cost ratio): "
+            f"{_g(m['efficiency_per_second'])} sampled, "
+            f"{_g(m['efficiency_per_second_exact'])} exact; mean total AoI: naive "
+            f"{nv['mean']:.10g} +- {_g(nv['se'])}, importance {im['mean']:.10g} +- "
+            f"{_g(im['se'])}" + ("" if ex is None else f", exact {ex['mean']:.10g}")]
+
+
 #: Extra lines of the measurements that have more than two sides to show.
 _DETAILS = {"parallel_speedup": _parallel_lines, "vectorized_vs_rng_floor": _rng_floor_lines,
             "planner": _planner_lines, "memory_per_replication": _memory_lines,
-            "scalar_transmission": _transmission_lines}
+            "scalar_transmission": _transmission_lines, "importance_sampling": _importance_lines}
 
 
 def _load_line(m: dict[str, Any]) -> str:

@@ -1,8 +1,10 @@
 """Tests of the benchmark suite (aoi_des.bench, ``aoi-des bench``).
 
 * the command: ``aoi-des bench --quick --json --out FILE`` runs once (about
-  a minute) and reports the nine measurements with numeric ratios and
-  targets; nothing is asserted about speed;
+  a minute) and reports the ten measurements with numeric ratios and
+  targets; nothing is asserted about speed (the importance-sampling record's
+  variance-reduction factors must exceed 1: a property of the estimator, not of
+  the machine);
 * the record of a measurement: its median ratio, and the repeats that other
   processes disturbed, on fixed samples; the child processes' command line;
 * correctness of the slot-ticking reference model, which the suite times
@@ -33,14 +35,16 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import aoi_des
-from aoi_des.bench import processes, timing
+from aoi_des.bench import importance, processes, timing
 from aoi_des.bench import suite as bench
 from aoi_des.bench.processes import child_command
 from aoi_des.cli.bench import table
 from aoi_des.cli.main import main
 from aoi_des.engines import des
+from aoi_des.engines.chunk import simulate_chunk
 from aoi_des.engines.records import ReplicationResult
 from aoi_des.engines.streams import replication_streams
+from aoi_des.engines.vectorized import all_success, compile_plan, plan_tilt
 from aoi_des.planning.schedule import Cycle, Plan
 
 T0 = 2  # the paper scenario's attempt_slots t0
@@ -59,12 +63,13 @@ def quick(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, Any], Pat
     return json.loads(buf.getvalue()), out
 
 
-def test_quick_json_reports_all_nine(quick: tuple[dict[str, Any], Path]) -> None:
+def test_quick_json_reports_all_ten(quick: tuple[dict[str, Any], Path]) -> None:
     res, _ = quick
     names = [m["name"] for m in res["measurements"]]
     assert names == list(bench.MEASUREMENTS)
     assert names == ["simpy_overhead", "event_vs_slot", "vectorized_vs_simpy",
-                     "vectorized_vs_rng_floor", "parallel_speedup", "memory_per_replication",
+                     "vectorized_vs_rng_floor", "importance_sampling", "parallel_speedup",
+                     "memory_per_replication",
                      "planner", "scalar_transmission", "end_to_end"]
     for m in res["measurements"]:
         for key in ("ratio", "ratio_min", "ratio_max", "target"):
@@ -113,6 +118,54 @@ def test_quick_scalar_transmission_twins_fly_the_same_flight(
     assert m["max_bits_difference_relative"] < 1e-9
     assert m["direction"] == ">=" and m["target"] == 3.0 and m["a"]["unit"] == "us/slot"
     assert "carrying" in table(res)
+
+
+def test_quick_importance_sampling_reduces_the_variance(
+        quick: tuple[dict[str, Any], Path]) -> None:
+    res, _ = quick
+    m = {r["name"]: r for r in res["measurements"]}["importance_sampling"]
+    assert m["direction"] == "<=" and m["target"] == 1.5 and m["a"]["unit"] == "us/replication"
+    assert m["p_th"] == 0.9999
+    for key in ("variance_reduction_factor", "variance_reduction_factor_exact",
+                "efficiency_per_second", "efficiency_per_second_exact"):
+        assert isinstance(m[key], float) and math.isfinite(m[key]) and m[key] > 1.0, key
+    assert m["efficiency_per_second"] == pytest.approx(m["variance_reduction_factor"]
+                                                       / m["ratio"])
+    naive, imp, exact = m["naive"], m["importance"], m["exact"]
+    assert naive["events"] >= 1 and imp["events"] >= 1
+    assert naive["replications"] >= bench.QUICK.importance_naive_replications
+    assert imp["replications"] == bench.QUICK.importance_replications
+    assert m["variance_reduction_factor"] == pytest.approx(
+        naive["per_replication_variance"] / imp["per_replication_variance"])
+    assert exact["factor"] == pytest.approx(exact["naive_variance"]
+                                            / exact["importance_variance"])
+    # Both estimates agree with the exact mean (within 5 standard errors).
+    for e in (naive, imp):
+        assert abs(e["mean"] - exact["mean"]) <= 5 * e["se"]
+    assert "variance-reduction factor" in table(res)
+
+
+@pytest.mark.parametrize("p_th", [0.5, 0.999])
+def test_exact_variances_match_large_samples(p_th: float) -> None:
+    # p_th 0.5: failures are common, the tilt is the identity (factor 1); 0.999: tilted.
+    sc = aoi_des.load_scenario("paper", {"timing.horizon_slots": 6000, "sensing.p_th": p_th})
+    plan = aoi_des.plan(sc, "greedy")
+    cp = compile_plan(plan)
+    tilt = plan_tilt(cp, 1.0)
+    ex = importance.exact_variances(cp, tilt)
+    assert ex is not None and ex["patterns"] == 2 ** ex["updates_enumerated"]
+    x0 = float(all_success(cp).total_aoi[0])
+    n = 100_000
+    x = simulate_chunk(plan, 1, 0, n, engine="vectorized").total_aoi.astype(float)
+    c = simulate_chunk(plan, 1, 0, n, engine="vectorized", tilt=tilt)
+    y = np.exp(c.log_weight) * (c.total_aoi - x0)
+    assert y.mean() + x0 == pytest.approx(ex["mean"], abs=5 * y.std() / n ** 0.5)
+    assert y.var() == pytest.approx(ex["importance_variance"], rel=0.05)
+    if p_th == 0.5:
+        assert x.var() == pytest.approx(ex["naive_variance"], rel=0.05)
+        assert ex["factor"] == pytest.approx(1.0)
+    else:
+        assert ex["factor"] > 100.0
 
 
 def test_out_file_and_table(quick: tuple[dict[str, Any], Path]) -> None:
