@@ -151,8 +151,12 @@ def choose_tilt(failure: ArrayLike, relevant: ArrayLike, target: float = DEFAULT
         raise SimulationError("tilt", target, "must be a positive number (the expected "
                               "failed updates per replication under the tilt)")
     q = np.asarray(failure, dtype=float)
-    rel = np.asarray(relevant, dtype=bool) & (q > 0.0) & (q < cap)
-    c = _factor(q[rel], float(target), cap)
+    matters = np.asarray(relevant, dtype=bool) & (q > 0.0)
+    # Updates that already fail with probability >= cap count towards the
+    # target untilted; the others share what is left of it.
+    rel = matters & (q < cap)
+    rest = float(target) - float(q[matters & ~rel].sum())
+    c = _factor(q[rel], rest, cap) if rest > 0.0 else 1.0
     tilted = np.where(rel, np.minimum(cap, c * q), q)
     tilted = np.where(rel, np.maximum(tilted, q), q)
     with np.errstate(divide="ignore", invalid="ignore"):
