@@ -108,6 +108,30 @@ def test_validation(tmp_path: Path) -> None:
     assert df["dev_exact_se"].abs().max() < 4
 
 
+def test_resolution(tmp_path: Path) -> None:
+    """Seeded regression (fixed seeds, not theory): at the quick points the script's 95%
+    CI of simulated - approx covers exact - approx and excludes 0 within 10^4 replications.
+
+    Each 95% interval can miss by chance; these seeds happen not to, and the full run's
+    log (docs/figures/resolution.log) reports any point that does.
+    """
+    out = run_script("resolution.py", tmp_path, "--jobs", "1")
+    assert "3 of 3 points resolved" in out
+    df = pd.read_csv(tmp_path / "resolution.csv")
+    assert {"sensing.p_th", "one_minus_p_th", "seed", "expected_exact", "expected_approx",
+            "exact_minus_approx", "sim_minus_approx", "ci_low_minus_approx",
+            "ci_high_minus_approx", "replications", "estimator", "covered",
+            "excludes_zero", "resolved"} <= set(df.columns)
+    assert (df["exact_minus_approx"] < 0).all()  # the approximation is an upper bound
+    assert (df["ci_low_minus_approx"] <= df["exact_minus_approx"]).all()
+    assert (df["exact_minus_approx"] <= df["ci_high_minus_approx"]).all()
+    assert (df["ci_high_minus_approx"] < 0).all()
+    assert (df["replications"] <= 10_000).all()
+    assert set(df["estimator"]) <= {"naive", "importance"}
+    assert (tmp_path / "resolution.csv.meta.json").stat().st_size > 0
+    assert (tmp_path / "resolution.png").stat().st_size > 0
+
+
 @pytest.mark.parametrize("script", sorted(p.name for p in ANALYSIS.glob("*.py")
                                           if not p.name.startswith("_")))
 def test_every_script_has_quick(script: str) -> None:
