@@ -10,8 +10,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
+from scipy.special import stdtrit
 
 ROOT = Path(__file__).resolve().parent.parent
 ANALYSIS = ROOT / "analysis"
@@ -109,24 +111,41 @@ def test_validation(tmp_path: Path) -> None:
 
 
 def test_resolution(tmp_path: Path) -> None:
-    """Seeded regression (fixed seeds, not theory): at the quick points the script's 95%
-    CI of simulated - approx covers exact - approx and excludes 0 within 10^4 replications.
+    """Seeded regression (fixed seeds, not theory): at the 3 quick points the script's
+    simultaneous intervals (Bonferroni, 1 - 0.05/3 each) of simulated - approx cover
+    exact - approx and exclude 0, with a fixed 10^4 replications per point.
 
-    Each 95% interval can miss by chance; these seeds happen not to, and the full run's
-    log (docs/figures/resolution.log) reports any point that does.
+    The family of intervals covers with probability >= 95%, so these seeds could miss;
+    the full run's log (docs/figures/resolution.log) reports any point that does.
     """
     out = run_script("resolution.py", tmp_path, "--jobs", "1")
     assert "3 of 3 points resolved" in out
+    assert "simultaneous 95% CIs (Bonferroni over 3 points: 98.333% each)" in out
     df = pd.read_csv(tmp_path / "resolution.csv")
     assert {"sensing.p_th", "one_minus_p_th", "seed", "expected_exact", "expected_approx",
             "exact_minus_approx", "sim_minus_approx", "ci_low_minus_approx",
-            "ci_high_minus_approx", "replications", "estimator", "covered",
-            "excludes_zero", "resolved"} <= set(df.columns)
+            "ci_high_minus_approx", "half_width", "se", "confidence", "family_confidence",
+            "replications", "estimator", "covered", "excludes_zero", "resolved"
+            } <= set(df.columns)
+    assert len(df) == 3 and df["seed"].is_unique
+    # Fixed count, no stopping; every interval at the Bonferroni level of the 3 points.
+    assert (df["replications"] == 10_000).all()
+    assert np.allclose(df["family_confidence"], 0.95)
+    assert np.allclose(df["confidence"], 1 - 0.05 / 3)
+    # The interval is mean -+ t_{(1 + level)/2, n-1} se at that level (not at 95%).
+    t = stdtrit(df["replications"] - 1, 0.5 + df["confidence"] / 2)
+    assert np.allclose(df["half_width"], t * df["se"], rtol=1e-9)
+    assert np.allclose(df["ci_high_minus_approx"] - df["sim_minus_approx"], df["half_width"],
+                       rtol=1e-6)
     assert (df["exact_minus_approx"] < 0).all()  # the approximation is an upper bound
+    # Covered: |sim - exact| within the half-width; excludes 0: below 0 by more than it.
+    dev = (df["sim_minus_approx"] - df["exact_minus_approx"]).abs()
+    assert (dev <= df["half_width"]).all()
+    assert (df["sim_minus_approx"] + df["half_width"] < 0).all()
     assert (df["ci_low_minus_approx"] <= df["exact_minus_approx"]).all()
     assert (df["exact_minus_approx"] <= df["ci_high_minus_approx"]).all()
     assert (df["ci_high_minus_approx"] < 0).all()
-    assert (df["replications"] <= 10_000).all()
+    assert df["resolved"].all() and df["covered"].all() and df["excludes_zero"].all()
     assert set(df["estimator"]) <= {"naive", "importance"}
     assert (tmp_path / "resolution.csv.meta.json").stat().st_size > 0
     assert (tmp_path / "resolution.png").stat().st_size > 0
