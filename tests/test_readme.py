@@ -25,6 +25,7 @@ def test_readme_python_block_runs(index: int, tmp_path: Path,
     namespace: dict[str, object] = {}
     exec(compile(python_blocks()[index], f"README.md python block {index}", "exec"), namespace)
     res = namespace["res"]
-    assert list(res.summary.policy) == ["dp", "greedy", "random"]  # type: ignore[attr-defined]
+    assert list(res.summary.policy) == ["dp", "greedy", "random",  # type: ignore[attr-defined]
+                                        "random-round"]
     assert (tmp_path / "out" / "r.csv.meta.json").exists()
     assert (tmp_path / "quick.csv").exists() and (tmp_path / "quick.csv.meta.json").exists()

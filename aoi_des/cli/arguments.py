@@ -45,7 +45,9 @@ def add_common(p: argparse.ArgumentParser, scenario: bool = True) -> None:
 
 def add_policy(p: argparse.ArgumentParser) -> None:
     p.add_argument("--policy", default="dp",
-                   help="dp, greedy, random, a comma list of them, or all (default dp)")
+                   help="dp, greedy, random (a random task each cycle), random-round (a random "
+                        "permutation of the tasks each round), a comma list of them, or all "
+                        "(default dp)")
 
 
 def seed(text: str) -> int:

@@ -37,7 +37,7 @@ EXIT_INTERRUPTED = 130
 COMMANDS = {
     "scenario": ("aoi_des.cli.scenario", "show, validate or list scenarios"),
     "link": ("aoi_des.cli.link", "link budget at one UAV position"),
-    "plan": ("aoi_des.cli.plan", "plan the update cycles (DP, greedy, random)"),
+    "plan": ("aoi_des.cli.plan", "plan the update cycles (DP, greedy, random, random-round)"),
     "simulate": ("aoi_des.cli.simulate",
                  "plan and simulate: Monte Carlo AoI with confidence intervals"),
     "campaign": ("aoi_des.cli.campaign",

@@ -9,10 +9,18 @@ from typing import Any
 import numpy as np
 
 from aoi_des import Plan, expected_total_aoi, plan
-from aoi_des.cli.arguments import add_cycle_method, add_policy, add_seed, load, policy_names
+from aoi_des.cli.arguments import (
+    add_cycle_method,
+    add_policy,
+    add_seed,
+    load,
+    policy_names,
+    seed,
+)
 from aoi_des.cli.output import SET_FLAGS, print_json
 
-FLAGS = {**SET_FLAGS, "policy": "--policy", "cycle_method": "--cycle-method", "seed": "--seed"}
+FLAGS = {**SET_FLAGS, "policy": "--policy", "cycle_method": "--cycle-method", "seed": "--seed",
+         "order": "--order"}
 
 #: Columns of a plan's table, ``task`` by name.
 COLUMNS = ["task", "start_slot", "sensing_start_slot", "attempts", "generation_slot",
@@ -38,12 +46,14 @@ def plan_record(p: Plan) -> dict[str, Any]:
         "dropped_cycles": p.dropped_cycles,
         "reason": p.reason,
         "seed": p.seed,
+        "order": p.order,
     }
 
 
 def plan_text(name: str, p: Plan, rec: dict[str, Any]) -> str:
     """The cycles of a plan as a table (tasks by name), its expected AoI and time split."""
-    lines = [f"== policy {name}: {len(p)} cycles, planned in {p.planning_time_s:.2f} s"]
+    drawn = "" if p.order is None else f" (order {p.order} of seed {p.seed}: one draw)"
+    lines = [f"== policy {name}{drawn}: {len(p)} cycles, planned in {p.planning_time_s:.2f} s"]
     if p.reason:
         lines.append(f"   note: {p.reason}")
     if len(p):
@@ -71,14 +81,18 @@ def comparison(records: dict[str, dict[str, Any]]) -> list[str]:
     for name, rec in records.items():
         if name != "dp":
             v = rec["expected_total_aoi"]["exact"]
-            out.append(f"dp vs {name}: {100 * (v - ref) / v:.2f}% lower expected total AoI")
+            one = " (one sampled order: `aoi-des simulate` gives the mean over orders)" \
+                if rec.get("order") is not None else ""
+            out.append(f"dp vs {name}: {100 * (v - ref) / v:.2f}% lower expected total AoI"
+                       f"{one}")
     return out
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
     names = policy_names(args.policy)
     sc = load(args)
-    plans = {name: plan(sc, name, seed=args.seed, cycle_method=args.cycle_method)
+    plans = {name: plan(sc, name, seed=args.seed, cycle_method=args.cycle_method,
+                        order=args.order)
              for name in names}
     records = {name: plan_record(p) for name, p in plans.items()}
     if args.json:
@@ -95,12 +109,15 @@ def cmd_plan(args: argparse.Namespace) -> int:
 def register(sub: Any, add_common: Callable[..., None]) -> None:
     """Add the ``plan`` command to the ``aoi-des`` subparsers."""
     p = sub.add_parser(
-        "plan", help="plan the update cycles (DP, greedy, random)",
+        "plan", help="plan the update cycles (DP, greedy, random, random-round)",
         description="Plan the scenario's update cycles over the horizon and print each "
                     "policy's cycles, its expected total AoI (sum over the slots and the "
                     "tasks of the expected age [slots]) and its time split.")
     add_common(p)
     add_policy(p)
-    add_seed(p, "seed of the random policy")
+    add_seed(p, "root seed of the randomized policies' orders")
+    p.add_argument("--order", type=seed, default=0, metavar="K",
+                   help="randomized policies: which order of the seed to show, the K-th of "
+                        "`aoi-des simulate --seed SEED` (an integer >= 0, default 0)")
     add_cycle_method(p)
     p.set_defaults(func=cmd_plan, flags=FLAGS)

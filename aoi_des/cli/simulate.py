@@ -7,7 +7,7 @@ import math
 from collections.abc import Callable
 from typing import Any
 
-from aoi_des import Scenario, SimulationResult, plan, simulate
+from aoi_des import Scenario, SimulationResult, simulate
 from aoi_des.cli.arguments import add_cycle_method, add_policy, add_seed, load, policy_names
 from aoi_des.cli.output import SET_FLAGS, print_json
 from aoi_des.engines.chunk import ENGINES
@@ -20,7 +20,8 @@ FLAGS = {**SET_FLAGS, "policy": "--policy", "cycle_method": "--cycle-method",
          "engine": "--engine", "link": "--link", "target_rel_halfwidth": "--precision",
          "min_replications": "--min-replications", "max_replications": "--max-replications",
          "confidence": "--confidence", "chunk_size": "--chunk-size", "batch": "--batch",
-         "out": "--out", "estimator": "--estimator", "tilt": "--tilt"}
+         "out": "--out", "estimator": "--estimator", "tilt": "--tilt",
+         "replications_per_order": "--replications-per-order"}
 
 #: Replications of a run without --precision.
 DEFAULT_REPLICATIONS = 2000
@@ -30,15 +31,15 @@ DESCRIPTION = (
     "realizations. The total AoI of a realization is the sum, over the T slots of the "
     "horizon and the N tasks, of each task's age [slots]. Prints each policy's mean total "
     "AoI with its confidence interval, the exact and approximate expectations of the plan, "
-    "and the paired differences between policies (common random numbers).")
+    "and the paired differences between policies (common random numbers). A randomized "
+    "policy (random, random-round) samples a new task order every --replications-per-order "
+    "replications: its interval covers the orders and the sensing outcomes together, and "
+    "its expectations are means over the orders it ran.")
 
 
 def run(args: argparse.Namespace, sc: Scenario) -> SimulationResult:
     """:func:`aoi_des.simulate` with the command's arguments."""
     names = policy_names(args.policy)
-    plans = None
-    if args.cycle_method:
-        plans = {p: plan(sc, p, seed=args.seed, cycle_method=args.cycle_method) for p in names}
     replications = args.replications
     if replications is None and args.precision is None:
         replications = DEFAULT_REPLICATIONS
@@ -46,8 +47,9 @@ def run(args: argparse.Namespace, sc: Scenario) -> SimulationResult:
         sc, policy=names, replications=replications, seed=args.seed, n_jobs=args.jobs,
         engine=args.engine, link=args.link, target_rel_halfwidth=args.precision,
         min_replications=args.min_replications, max_replications=args.max_replications,
-        chunk_size=args.chunk_size, plans=plans, confidence=args.confidence, batch=args.batch,
-        estimator=args.estimator, tilt=args.tilt)
+        chunk_size=args.chunk_size, confidence=args.confidence, batch=args.batch,
+        estimator=args.estimator, tilt=args.tilt, cycle_method=args.cycle_method,
+        replications_per_order=args.replications_per_order)
 
 
 def _interval(low: float, high: float, rel: float, confidence: float) -> str:
@@ -62,6 +64,8 @@ def _se(dev: float) -> str:
 
 def _diagnostic(r: Any) -> str:
     parts = [f"estimator {r.estimator}"]
+    if r.orders is not None and math.isfinite(r.orders):
+        parts.append(f"{int(r.orders)} task orders (the interval is over their means)")
     if r.events is not None and math.isfinite(r.events):
         parts.append(f"{int(r.events)} replications with a failed update")
     if r.effective_sample_size is not None and math.isfinite(r.effective_sample_size):
@@ -84,17 +88,22 @@ def summary_text(sc: Scenario, res: SimulationResult) -> str:
     lines = [f"scenario {sc.name!r}: T = {sc.horizon_slots} slots, N = {sc.n_tasks} tasks, "
              f"link {res.link}, engine {res.engine}, seed {res.seed}, "
              f"{res.runtime_s:.2f} s simulating"]
+    width = max(7, *(len(p) for p in res.summary.policy)) if len(res.summary) else 7
+    pad = " " * (width + 3)
     for r in res.summary.itertuples(index=False):
-        lines.append(f"  {r.policy:<7} total AoI {r.mean:.6g} slots, "
+        lines.append(f"  {r.policy:<{width}} total AoI {r.mean:.6g} slots, "
                      f"{_interval(r.ci_low, r.ci_high, r.relative_half_width, r.confidence)}, "
                      f"{r.replications} replications{_target(r, res.rule)}")
-        lines.append(f"          {_diagnostic(r)}")
+        lines.append(f"{pad}{_diagnostic(r)}")
         if not r.reliable:
-            lines.append(f"          WARNING: {r.note}")
+            lines.append(f"{pad}WARNING: {r.note}")
         label = "expected" if res.link == "mean" else "expected under the mean link"
-        lines.append(f"          {label}: exact {r.expected_exact:.6g} "
-                     f"({_se(r.dev_exact_se)}), approx {r.expected_approx:.6g} "
-                     f"({_se(r.dev_approx_se)})")
+        pooled = r.orders is not None and math.isfinite(r.orders)
+        if pooled:
+            label += f" (mean over the {int(r.orders)} orders, +-{r.expected_exact_se:.3g} SE)"
+        lines.append(f"{pad}{label}: exact {r.expected_exact:.6g} "
+                     f"({_se(r.dev_exact_se)}{' paired by order' if pooled else ''}), "
+                     f"approx {r.expected_approx:.6g} ({_se(r.dev_approx_se)})")
     if res.link_effect is not None:
         for r in res.link_effect.itertuples(index=False):
             lines.append(f"  {r.policy}: {res.link} vs the mean link {r.diff_percent:+.3f}% "
@@ -102,8 +111,10 @@ def summary_text(sc: Scenario, res: SimulationResult) -> str:
                          f"(paired, the same sensing outcomes, {r.diff_n} replications)")
     for r in res.paired.itertuples(index=False):
         ci = _interval(r.diff_ci_low, r.diff_ci_high, 0.0, r.confidence).split(" (+-")[0]
+        by = "replication" if r.diff_orders is None or not math.isfinite(r.diff_orders) \
+            else f"replication, over {int(r.diff_orders)} orders"
         lines.append(f"  {r.policy_a} - {r.policy_b}: {r.diff_mean:.6g} slots, {ci} "
-                     "(paired by replication)")
+                     f"(paired by {by})")
     return "\n".join(lines)
 
 
@@ -146,6 +157,9 @@ def _add_replications(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tilt", type=float, default=None, metavar="FAILURES",
                    help="with importance sampling: failed updates per replication under the "
                         "sampling measure (default 1)")
+    p.add_argument("--replications-per-order", type=int, default=None, metavar="M",
+                   help="randomized policies: replications sharing one sampled task order "
+                        "(default 50); the interval is computed from the order means")
 
 
 def register(sub: Any, add_common: Callable[..., None]) -> None:
@@ -156,7 +170,7 @@ def register(sub: Any, add_common: Callable[..., None]) -> None:
     add_common(p)
     add_policy(p)
     add_cycle_method(p)
-    add_seed(p, "root seed of the replications and of the random policy")
+    add_seed(p, "root seed of the replications and of the randomized policies' orders")
     _add_replications(p)
     p.add_argument("--jobs", type=int, default=-1,
                    help="worker processes (default -1: all cores; 1: in this process)")

@@ -26,7 +26,7 @@ import numpy as np
 from aoi_des.engines import des
 from aoi_des.engines.importance import Tilt
 from aoi_des.engines.links import LINK_MODELS, channel_tables
-from aoi_des.engines.records import Trace
+from aoi_des.engines.records import OrderInfo, Trace
 from aoi_des.engines.streams import replication_streams, sensing_uniforms
 from aoi_des.engines.vectorized import (
     BlockTotals,
@@ -104,11 +104,15 @@ class ChunkResult(BlockTotals):
         ``"vectorized"`` or ``"des"``.
     traces : tuple of Trace, optional
         One per replication with ``trace=True`` (SimPy only).
+    orders : tuple of OrderInfo, optional
+        For a randomized policy (:mod:`aoi_des.engines.pool`): the orders
+        the chunk's replications ran, by increasing index.
     """
 
     replication: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     engine: str = ""
     traces: tuple[Trace, ...] | None = field(default=None, repr=False)
+    orders: tuple[OrderInfo, ...] | None = field(default=None, repr=False)
 
     def __len__(self) -> int:
         return int(self.replication.size)
@@ -140,7 +144,11 @@ class ChunkResult(BlockTotals):
         traces = None
         if all(c.traces is not None for c in order):
             traces = tuple(t for c in order for t in (c.traces or ()))
-        return cls(**out, engine=order[0].engine, traces=traces)
+        orders = None
+        if any(c.orders is not None for c in order):
+            by_k = {o.order: o for c in order for o in (c.orders or ())}
+            orders = tuple(by_k[k] for k in sorted(by_k))
+        return cls(**out, engine=order[0].engine, traces=traces, orders=orders)
 
 
 def _vectorized_chunk(cp: CompiledPlan, seed: int, start: int, stop: int,

@@ -1,8 +1,10 @@
-"""Records of a SimPy replication: its totals and, on request, its trace.
+"""Records of the engines: a SimPy replication's totals and trace, an order's figures.
 
 The engine (:mod:`aoi_des.engines.des`) returns a :class:`ReplicationResult`;
 with ``trace=True`` it carries a :class:`Trace` of :class:`TraceEvent` rows
-and the per-slot ages, from which the plots of a sample path are made.
+and the per-slot ages, from which the plots of a sample path are made. The
+chunks of a randomized policy (:mod:`aoi_des.engines.pool`) carry one
+:class:`OrderInfo` per order they ran.
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["ReplicationResult", "Trace", "TraceEvent"]
+__all__ = ["OrderInfo", "ReplicationResult", "Trace", "TraceEvent"]
 
 
 class TraceEvent(NamedTuple):
@@ -92,3 +94,57 @@ class ReplicationResult:
     delivered: int
     trace: Trace | None = None
     log_weight: float = 0.0
+
+
+@dataclass(frozen=True)
+class OrderInfo:
+    """One order of a randomized policy: what the estimators need of its plan.
+
+    Attributes
+    ----------
+    order : int
+        Index ``k`` of the order in its pool.
+    tasks : tuple of int
+        The materialized task order (0-based).
+    exact, approx : float
+        Expected total AoI of the order's plan under the mean link, exact
+        and under the P~1 approximation [slots].
+    exact_task, approx_task : tuple of float
+        The same per task [slots].
+    baseline : float or None
+        All-success total [slots] (the control variate of importance
+        sampling; None under a stochastic link).
+    task_baseline : tuple of float or None
+        The same per task.
+    tilt_factor : float or None
+        The importance-sampling tilt's factor for this order (None: naive).
+    """
+
+    order: int
+    tasks: tuple[int, ...]
+    exact: float
+    approx: float
+    exact_task: tuple[float, ...]
+    approx_task: tuple[float, ...]
+    baseline: float | None = None
+    task_baseline: tuple[float, ...] | None = None
+    tilt_factor: float | None = None
+
+    def record(self) -> dict[str, Any]:
+        """The order as plain values (the campaign store)."""
+        return {"order": self.order, "tasks": list(self.tasks), "exact": self.exact,
+                "approx": self.approx, "exact_task": list(self.exact_task),
+                "approx_task": list(self.approx_task), "baseline": self.baseline,
+                "task_baseline": None if self.task_baseline is None
+                else list(self.task_baseline), "tilt_factor": self.tilt_factor}
+
+    @classmethod
+    def from_record(cls, rec: dict[str, Any]) -> OrderInfo:
+        """Inverse of :meth:`record`."""
+        tb = rec.get("task_baseline")
+        return cls(int(rec["order"]), tuple(int(t) for t in rec["tasks"]), float(rec["exact"]),
+                   float(rec["approx"]), tuple(float(x) for x in rec["exact_task"]),
+                   tuple(float(x) for x in rec["approx_task"]),
+                   None if rec.get("baseline") is None else float(rec["baseline"]),
+                   None if tb is None else tuple(float(x) for x in tb),
+                   None if rec.get("tilt_factor") is None else float(rec["tilt_factor"]))

@@ -19,6 +19,8 @@ File format
     engine = "auto"                   # optional: auto | vectorized | des (Monte Carlo engine)
     estimator = "auto"                # optional: auto | naive | importance (failed updates)
     tilt = 1.0                        # optional: failed updates per replication (importance)
+    replications_per_order = 50       # optional: replications sharing one order of a
+                                      #   randomized policy (random, random-round)
     seed = 20240601                   # root seed (int >= 0)
 
     [overrides]                       # optional: applied at every point
@@ -51,8 +53,11 @@ validate is recorded as failed, the others still run).
 
 Replication r of every point and policy uses the random streams of
 ``(seed, r)`` (common random numbers): differences between policies and
-between neighbouring points are paired. The ``random`` policy's task order
-is drawn from the same root seed (the same order generator at every point).
+between neighbouring points are paired. A randomized policy (``random``,
+``random-round``) runs order ``r // replications_per_order`` in replication
+``r``, order ``k`` drawn from the stream of ``(seed, k)`` (the same order
+streams at every point) and planned on the workers; its intervals are
+computed from the order means (:mod:`aoi_des.engines.pool`).
 """
 
 from __future__ import annotations
@@ -77,6 +82,7 @@ from aoi_des.config.schema import (
 )
 from aoi_des.engines.chunk import ENGINES, resolve_engine
 from aoi_des.engines.links import LINK_MODELS
+from aoi_des.engines.pool import DEFAULT_PER_ORDER
 from aoi_des.errors import (
     NO_VALUE,
     CampaignError,
@@ -97,12 +103,14 @@ from aoi_des.experiments.stats import Replications
 from aoi_des.planning.policies import POLICIES
 
 TOP_KEYS = ("name", "description", "scenario", "overrides", "grid", "points", "policies",
-            "link", "engine", "estimator", "tilt", "seed", "replications")
+            "link", "engine", "estimator", "tilt", "replications_per_order", "seed",
+            "replications")
 REPLICATION_KEYS = ("count", "relative_half_width", "min", "max", "batch", "confidence")
 #: Version of the definition layout hashed into stores (bump when its meaning
 #: changes). 2: the policies of a point stop together (the stopping rule is
 #: judged on all of them). 3: the estimator (naive or importance sampling).
-DEFINITION_VERSION = 3
+#: 4: randomized policies sample their order per group of replications.
+DEFINITION_VERSION = 4
 
 
 @dataclass(frozen=True)
@@ -152,6 +160,7 @@ class Campaign:
     points: tuple[Point, ...] = field(default=())
     estimator: str = "auto"
     tilt: float | None = None
+    replications_per_order: int = DEFAULT_PER_ORDER
 
     @property
     def grid_columns(self) -> list[str]:
@@ -178,6 +187,7 @@ class Campaign:
             "engine": self.engine,
             "estimator": self.estimator,
             "tilt": self.tilt,
+            "replications_per_order": self.replications_per_order,
             "seed": self.seed,
             "replications": self.replications.record(),
         }
@@ -222,6 +232,7 @@ class Campaign:
             "grid": self.grid, "extra_points": list(self.extra_points),
             "policies": list(self.policies), "link": self.link, "engine": self.engine,
             "estimator": self.estimator, "tilt": self.tilt,
+            "replications_per_order": self.replications_per_order,
             "seed": self.seed, "replications": self.replications.record(),
             "points": [{"point": p.index, "origin": p.origin, **p.grid} for p in self.points],
         }
@@ -447,6 +458,9 @@ def campaign_from_dict(
     policies = _policies(doc.get("policies", ["dp"]))
     link, engine, seed = _run_options(doc)
     estimator, tilt = _estimator_options(doc, link)
+    per_order = doc.get("replications_per_order", DEFAULT_PER_ORDER)
+    if isinstance(per_order, bool) or not isinstance(per_order, int) or per_order < 1:
+        raise CampaignError("replications_per_order", per_order, "must be an integer >= 1")
     if "replications" not in doc:
         raise CampaignError("replications", NO_VALUE, "missing table (e.g. [replications] "
                                                       "count = 1000)")
@@ -458,7 +472,7 @@ def campaign_from_dict(
         scenario_source=scenario_source, base_doc=base_doc, overrides=overrides, grid=grid,
         extra_points=tuple(extra), policies=policies, link=link, engine=engine, seed=seed,
         replications=reps, points=expand_points(grid, extra, base_plain), estimator=estimator,
-        tilt=tilt,
+        tilt=tilt, replications_per_order=per_order,
     )
 
 

@@ -43,20 +43,21 @@ import dataclasses
 import math
 from collections.abc import Hashable, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from aoi_des.engines.chunk import compiled
 from aoi_des.engines.importance import DEFAULT_TARGET, Tilt
-from aoi_des.engines.vectorized import CompiledPlan, all_success, plan_tilt, relevant_cycles
+from aoi_des.engines.pool import OrderPool, Work
+from aoi_des.engines.records import OrderInfo
+from aoi_des.engines.vectorized import all_success, plan_tilt, relevant_cycles
 from aoi_des.errors import SimulationError, choice_error
-from aoi_des.experiments.stats import Estimate, estimate
-from aoi_des.planning.schedule import Plan
+from aoi_des.experiments.stats import Estimate, cluster_estimate, estimate
 
-__all__ = ["AUTO_EVENTS", "ESTIMATORS", "MIN_EVENTS", "SampleEstimator", "Sampling", "choose",
-           "expected_events", "sampling_for"]
+__all__ = ["AUTO_EVENTS", "ESTIMATORS", "MIN_EVENTS", "MIN_ORDERS", "Draws", "SampleEstimator",
+           "Sampling", "choose", "expected_events", "pool_draws", "sampling_for"]
 
 ESTIMATORS = ("auto", "naive", "importance")
 """Estimator names (``auto``: see :func:`choose`)."""
@@ -65,6 +66,8 @@ ESTIMATORS = ("auto", "naive", "importance")
 MIN_EVENTS = 30
 #: ``auto`` picks importance sampling below this many expected naive events.
 AUTO_EVENTS = 100
+#: Fewest orders for the interval of a randomized policy to count as reliable.
+MIN_ORDERS = 10
 
 
 def expected_events(failure: NDArray[np.float64], relevant: NDArray[np.bool_],
@@ -102,6 +105,80 @@ def choose(estimator: str, link: str, expected: float) -> str:
     return estimator
 
 
+class Draws(NamedTuple):
+    """One quantity's replications ``0..n-1`` of one plan or order pool, for an estimator.
+
+    Attributes
+    ----------
+    values : ndarray, shape (n,)
+        Per-replication values (a total AoI [slots]).
+    log_weight : ndarray, shape (n,)
+        Log likelihood ratios (0 under naive sampling).
+    baseline : ndarray, shape (n,), optional
+        Per replication the all-success value of its order (pools only).
+    cluster : ndarray of int, shape (n,), optional
+        Per replication its order (pools only).
+    """
+
+    values: NDArray[Any]
+    log_weight: NDArray[np.float64]
+    baseline: NDArray[np.float64] | None = None
+    cluster: NDArray[np.int64] | None = None
+
+
+def pool_draws(values: NDArray[Any], log_weight: NDArray[np.float64], per_order: int | None,
+               orders: Mapping[int, OrderInfo] | None, task: int | None = None) -> Draws:
+    """:class:`Draws` of replications ``0..n-1``, with the clusters and baselines of a pool.
+
+    ``per_order`` None: a plan's replications (no clusters). ``task``: the
+    baselines of that task instead of the total's.
+    """
+    if per_order is None:
+        return Draws(values, log_weight)
+    cluster = np.arange(len(values), dtype=np.int64) // per_order
+    infos = [(orders or {}).get(k) for k in range(int(cluster[-1]) + 1 if len(cluster) else 0)]
+    base = None
+    if infos and all(i is not None and i.baseline is not None for i in infos):
+        per = [i.baseline if task is None else i.task_baseline[task]  # type: ignore[union-attr,index]
+               for i in infos]
+        base = np.asarray(per, dtype=float)[cluster]
+    return Draws(values, log_weight, base, cluster)
+
+
+Baseline = float | NDArray[np.float64] | None
+"""All-success value: one for a plan, or one per replication (its order's, for a pool)."""
+
+
+def _score(x: NDArray[Any], log_weight: NDArray[np.float64] | None, baseline: Baseline,
+           name: str) -> tuple[NDArray[Any], float]:
+    """Per-replication values whose mean estimates ``E[X]``, and a constant to add back.
+
+    Naive: ``X`` itself. Importance: ``W (X - X0)``, ``X0`` added back (one
+    plan) or included (per replication).
+    """
+    if name == "naive":
+        return x, 0.0
+    if baseline is None or log_weight is None:
+        raise SimulationError("estimator", name, "needs the all-success total and "
+                              "the replications' log-weights")
+    w = np.exp(np.asarray(log_weight, dtype=float))
+    if np.ndim(baseline) == 0:
+        x0 = float(baseline)
+        d = x.astype(np.int64) - np.int64(x0) if x.dtype.kind in "iu" else x - x0
+        return w * d, x0
+    b = np.asarray(baseline, dtype=float)
+    return b + w * (x - b), 0.0
+
+
+def _interval(y: NDArray[Any], cluster: NDArray[Any] | None, confidence: float,
+              shift: float = 0.0) -> Estimate:
+    e = estimate(y, confidence) if cluster is None else cluster_estimate(y, cluster, confidence)
+    if shift:
+        e = dataclasses.replace(e, mean=e.mean + shift, ci_low=e.ci_low + shift,
+                                ci_high=e.ci_high + shift)
+    return e
+
+
 @dataclass(frozen=True)
 class SampleEstimator:
     """How the per-replication totals of one plan are turned into an estimate.
@@ -110,7 +187,9 @@ class SampleEstimator:
     ----------
     name : {"naive", "importance"}
     baseline : float or None
-        The all-success total ``X0`` [slots] (None under a stochastic link).
+        The all-success total ``X0`` [slots] (None under a stochastic link, or
+        for a randomized policy, whose baselines are per order and given at
+        each call).
     confidence : float
         Two-sided level of the intervals.
     """
@@ -123,61 +202,75 @@ class SampleEstimator:
         """The same estimator for another quantity (one task's total) with its ``X0``."""
         return dataclasses.replace(self, baseline=baseline)
 
-    def __call__(self, values: NDArray[np.int64], log_weight: NDArray[np.float64] | None = None
+    def estimate(self, draws: Draws) -> Estimate:
+        """The estimate of ``E[X]`` from :class:`Draws`."""
+        return self(draws.values, draws.log_weight, baseline=draws.baseline,
+                    cluster=draws.cluster)
+
+    def __call__(self, values: NDArray[Any], log_weight: NDArray[np.float64] | None = None,
+                 *, baseline: Baseline = None, cluster: NDArray[np.int64] | None = None
                  ) -> Estimate:
-        """The estimate of ``E[X]`` from replications ``X`` (and their log-weights)."""
+        """The estimate of ``E[X]`` from replications ``X`` (and their log-weights).
+
+        ``baseline`` replaces the estimator's ``X0`` (per replication, for a
+        pool); ``cluster`` groups the replications by order
+        (:func:`~aoi_des.experiments.stats.cluster_estimate`).
+        """
         x = np.asarray(values)
-        events = None if self.baseline is None else int(np.count_nonzero(x != self.baseline))
+        b = self.baseline if baseline is None else baseline
+        events = None if b is None else int(np.count_nonzero(x != b))
+        y, shift = _score(x, log_weight, b, self.name)
+        e = _interval(y, cluster, self.confidence, shift)
         if self.name == "naive":
-            return _flag(dataclasses.replace(estimate(x, self.confidence), events=events))
-        if self.baseline is None or log_weight is None:
-            raise SimulationError("estimator", self.name, "needs the all-success total and "
-                                  "the replications' log-weights")
+            return _flag(dataclasses.replace(e, events=events))
         w = np.exp(np.asarray(log_weight, dtype=float))
-        d = x.astype(np.int64) - np.int64(self.baseline) if x.dtype.kind in "iu" \
-            else x - self.baseline
-        e = estimate(w * d, self.confidence)
-        on = d != 0
+        on = x != b
         sw, sw2 = float(w[on].sum()), float(np.square(w[on]).sum())
         ess = sw * sw / sw2 if sw2 > 0 else 0.0
-        x0 = float(self.baseline)
-        shifted = dataclasses.replace(
-            e, mean=e.mean + x0, ci_low=e.ci_low + x0, ci_high=e.ci_high + x0,
-            estimator="importance", events=events, effective_sample_size=ess)
-        return _flag(shifted)
+        return _flag(dataclasses.replace(e, estimator="importance", events=events,
+                                         effective_sample_size=ess))
 
     def difference(self, other: SampleEstimator, a: NDArray[np.int64], wa: NDArray[np.float64]
-                   | None, b: NDArray[np.int64], wb: NDArray[np.float64] | None) -> Estimate:
+                   | None, b: NDArray[np.int64], wb: NDArray[np.float64] | None, *,
+                   baseline_a: Baseline = None, baseline_b: Baseline = None,
+                   cluster: NDArray[np.int64] | None = None) -> Estimate:
         """The estimate of ``E[X_a] - E[X_b]`` from paired replications (same indices).
 
         Naive: the mean of ``a - b``. Importance: ``(X0_a - X0_b) +
         mean(W_a (a - X0_a) - W_b (b - X0_b))`` (each policy has its own tilt).
+        ``cluster`` groups the pairs by the order of a randomized policy.
         """
         n = min(len(a), len(b))
         a, b = np.asarray(a)[:n], np.asarray(b)[:n]
         if self.name != other.name:
             raise SimulationError("estimator", f"{self.name}/{other.name}", "paired "
                                   "replications must be sampled under one estimator")
+        cl = None if cluster is None else np.asarray(cluster)[:n]
         if self.name == "naive":
             diff = a.astype(np.int64) - b.astype(np.int64) \
                 if a.dtype.kind in "iu" and b.dtype.kind in "iu" else a - b
-            return dataclasses.replace(estimate(diff, self.confidence),
-                                       estimator="naive")
-        if self.baseline is None or other.baseline is None or wa is None or wb is None:
-            raise SimulationError("estimator", "importance", "needs the all-success totals "
-                                  "and the log-weights")
-        ya = np.exp(np.asarray(wa)[:n]) * (a - self.baseline)
-        yb = np.exp(np.asarray(wb)[:n]) * (b - other.baseline)
-        e = estimate(ya - yb, self.confidence)
-        shift = float(self.baseline) - float(other.baseline)
-        return dataclasses.replace(e, mean=e.mean + shift, ci_low=e.ci_low + shift,
-                                   ci_high=e.ci_high + shift, estimator="importance")
+            return dataclasses.replace(_interval(diff, cl, self.confidence), estimator="naive")
+        ba = self.baseline if baseline_a is None else _head(baseline_a, n)
+        bb = other.baseline if baseline_b is None else _head(baseline_b, n)
+        ya, sa = _score(a, None if wa is None else np.asarray(wa)[:n], ba, self.name)
+        yb, sb = _score(b, None if wb is None else np.asarray(wb)[:n], bb, self.name)
+        return dataclasses.replace(_interval(ya - yb, cl, self.confidence, sa - sb),
+                                   estimator="importance")
+
+
+def _head(baseline: Baseline, n: int) -> Baseline:
+    return baseline if baseline is None or np.ndim(baseline) == 0 \
+        else np.asarray(baseline)[:n]
 
 
 def _flag(e: Estimate) -> Estimate:
     """Mark an estimate unreliable when its sample says too little about the failures."""
     if not e.reliable:
         return e
+    if e.clusters is not None and e.clusters < MIN_ORDERS:
+        return dataclasses.replace(e, reliable=False, note=(
+            f"only {e.clusters} order(s) of the randomized policy (fewer than {MIN_ORDERS}): "
+            "the interval over orders is unreliable"))
     if e.events is not None and e.events < MIN_EVENTS:
         return dataclasses.replace(e, reliable=False, note=(
             f"only {e.events} replication(s) with a failed update (fewer than {MIN_EVENTS}): "
@@ -192,24 +285,31 @@ def _flag(e: Estimate) -> Estimate:
 
 @dataclass(frozen=True)
 class Sampling:
-    """How one plan's replications are drawn and estimated.
+    """How one plan's (or order pool's) replications are drawn and estimated.
 
     Attributes
     ----------
     estimator : SampleEstimator
-        For the total AoI (its ``baseline`` is the all-success total).
-    tilt : Tilt or None
-        The importance-sampling measure (None: naive sampling).
+        For the total AoI (its ``baseline`` is the all-success total; None
+        for a pool, whose baselines are per order).
+    tilt : Tilt or float or None
+        The importance-sampling measure (None: naive sampling): a plan's
+        tilt, or for a pool the target of the tilt each order gets.
     task_baselines : tuple of float or None
-        Each task's all-success total [slots] (None under a stochastic link).
+        Each task's all-success total [slots] (None under a stochastic link
+        and for a pool).
     expected_events : float or None
-        Expected naive events at the first checkpoint (None under a stochastic link).
+        Expected naive events at the first checkpoint (None under a stochastic
+        link; for a pool, those of its order 0).
+    per_order : int or None
+        Replications per order of a pool (None for a plan).
     """
 
     estimator: SampleEstimator
-    tilt: Tilt | None
+    tilt: Tilt | float | None
     task_baselines: tuple[float, ...] | None
     expected_events: float | None
+    per_order: int | None = None
 
     def record(self) -> dict[str, Any]:
         """The sampling as plain values (result metadata, the campaign store)."""
@@ -218,20 +318,25 @@ class Sampling:
                                "all_success_task": None if self.task_baselines is None
                                else list(self.task_baselines),
                                "expected_naive_events": self.expected_events}
-        if self.tilt is not None:
+        if isinstance(self.tilt, Tilt):
             rec.update(tilt_target=self.tilt.target, tilt_factor=self.tilt.factor,
                        tilted_failures_per_replication=self.tilt.expected_failures())
+        elif self.tilt is not None:
+            rec.update(tilt_target=float(self.tilt))
+        if self.per_order is not None:
+            rec.update(replications_per_order=self.per_order)
         return rec
 
 
-def sampling_for(works: Mapping[Any, Plan | CompiledPlan], estimator: str, link: str,
+def sampling_for(works: Mapping[Any, Work], estimator: str, link: str,
                  first_checkpoint: int, confidence: float = 0.95,
                  tilt_target: float | None = None) -> dict[Hashable, Sampling]:
     """The sampling of each plan of one parameter point (they share replications).
 
     One estimator serves all of them (their paired differences need it):
     ``auto`` picks importance sampling when any plan expects fewer than
-    :data:`AUTO_EVENTS` naive events at ``first_checkpoint``.
+    :data:`AUTO_EVENTS` naive events at ``first_checkpoint``. An order pool
+    is judged by its order 0 and tilted order by order on the workers.
     """
     target = DEFAULT_TARGET if tilt_target is None else tilt_target
     info: dict[Hashable, tuple[Any, ...]] = {}
@@ -239,7 +344,7 @@ def sampling_for(works: Mapping[Any, Plan | CompiledPlan], estimator: str, link:
         if link != "mean":
             info[key] = (None, None, None, None)
             continue
-        cp = compiled(work)
+        cp = compiled(work.work(0) if isinstance(work, OrderPool) else work)
         base = all_success(cp)
         tilt = plan_tilt(cp, target)
         expected = expected_events(tilt.failure, relevant_cycles(cp), first_checkpoint)
@@ -247,6 +352,14 @@ def sampling_for(works: Mapping[Any, Plan | CompiledPlan], estimator: str, link:
                      tilt, expected)
     least = min((v[3] for v in info.values() if v[3] is not None), default=math.inf)
     name = choose(estimator, link, least)
-    return {key: Sampling(SampleEstimator(name, v[0], confidence),
-                          v[2] if name == "importance" else None, v[1], v[3])
-            for key, v in info.items()}
+    out: dict[Hashable, Sampling] = {}
+    for key, v in info.items():
+        work = works[key]
+        if isinstance(work, OrderPool):
+            out[key] = Sampling(SampleEstimator(name, None, confidence),
+                                target if name == "importance" else None, None, v[3],
+                                work.per_order)
+        else:
+            out[key] = Sampling(SampleEstimator(name, v[0], confidence),
+                                v[2] if name == "importance" else None, v[1], v[3])
+    return out

@@ -45,16 +45,24 @@ from aoi_des.engines.chunk import (
     payload,
     resolve_engine,
 )
-from aoi_des.engines.records import Trace
+from aoi_des.engines.pool import DEFAULT_PER_ORDER, OrderPool, Work
+from aoi_des.engines.records import OrderInfo, Trace
 from aoi_des.errors import SimulationError, choice_error
 from aoi_des.experiments import output
 from aoi_des.experiments.backends import open_backend
-from aoi_des.experiments.estimators import SampleEstimator, Sampling, sampling_for
+from aoi_des.experiments.estimators import (
+    Draws,
+    SampleEstimator,
+    Sampling,
+    pool_draws,
+    sampling_for,
+)
 from aoi_des.experiments.replications import Job, run_replications
 from aoi_des.experiments.results import (
     PAIRED_COLUMNS,
-    Expectation,
+    PolicyDraws,
     expectation,
+    paired_difference,
     paired_record,
     paired_rows,
     replications_table,
@@ -62,8 +70,10 @@ from aoi_des.experiments.results import (
     task_summary_rows,
 )
 from aoi_des.experiments.stats import Replications
+from aoi_des.planning.cycle import check_cycle_method
 from aoi_des.planning.policies import POLICIES
 from aoi_des.planning.policies import plan as make_plan
+from aoi_des.planning.randomized import RANDOMIZED
 from aoi_des.planning.schedule import Plan
 
 __all__ = ["SimulationResult", "replication_rule", "simulate"]
@@ -88,6 +98,7 @@ class _MemorySink:
         self.traces: dict[Any, dict[int, Any]] = {}
         self.engine: dict[Any, str] = {}
         self.stopped: dict[Any, tuple[int, bool]] = {}
+        self.orders: dict[Any, dict[int, OrderInfo]] = {}
 
     def _allocate(self, key: Any, n: int, like: ChunkResult) -> dict[str, np.ndarray]:
         """Columns of ``n`` rows for a job (the shapes of ``like``), keeping what they hold."""
@@ -113,15 +124,18 @@ class _MemorySink:
         for c in _COLUMNS:
             cols[c][a:b] = getattr(chunk, c)
         self.engine[job.key] = chunk.engine
+        if chunk.orders is not None:
+            self.orders.setdefault(job.key, {}).update((o.order, o) for o in chunk.orders)
         if chunk.traces is not None:
             self.traces.setdefault(job.key, {}).update(zip(range(a, b), chunk.traces,
                                                            strict=True))
 
-    def samples(self, job: Job, stop: int) -> tuple[np.ndarray, np.ndarray]:
+    def samples(self, job: Job, stop: int) -> Draws:
         cols = self.columns.get(job.key)
         if cols is None:
-            return np.zeros(0, dtype=np.int64), np.zeros(0)
-        return cols["total_aoi"][:stop], cols["log_weight"][:stop]
+            return Draws(np.zeros(0, dtype=np.int64), np.zeros(0))
+        return pool_draws(cols["total_aoi"][:stop], cols["log_weight"][:stop], job.per_order,
+                          self.orders.get(job.key))
 
     def finish(self, jobs: Sequence[Job], replications: int, target_met: bool) -> None:
         for j in jobs:
@@ -135,9 +149,12 @@ class _MemorySink:
         n = self.stopped[key][0]
         cols = self.columns.pop(key)
         traces = self.traces.pop(key, None)
+        orders = self.orders.pop(key, None)
         return ChunkResult(**{c: cols[c][:n] for c in _COLUMNS if c != "replication"},
                            replication=cols["replication"][:n], engine=self.engine.get(key, ""),
-                           traces=None if traces is None else tuple(traces[r] for r in range(n)))
+                           traces=None if traces is None else tuple(traces[r] for r in range(n)),
+                           orders=None if orders is None else tuple(
+                               orders[k] for k in sorted(orders)))
 
 
 @dataclass(frozen=True)
@@ -151,7 +168,7 @@ class SimulationResult:
         replication and policy; per policy; per policy and task; per pair
         of policies).
     plan : dict of str to Plan
-        The simulated plans.
+        The simulated plans; for a randomized policy, its order 0.
     seed : int
         Root seed.
     engine : str
@@ -177,6 +194,11 @@ class SimulationResult:
     metadata : dict
         Scenario (name, source, overrides, digest, resolved), seed, engine,
         link, policies, rule and versions: written with every saved table.
+    orders : dict of str to tuple of OrderInfo
+        Per randomized policy, the orders its replications ran
+        (:class:`~aoi_des.engines.records.OrderInfo`: tasks, exact and
+        approximate expectations); replication ``r`` ran order
+        ``r // replications_per_order``.
     """
 
     replications: pd.DataFrame
@@ -193,6 +215,7 @@ class SimulationResult:
     planning_time_s: float = 0.0
     metadata: dict[str, Any] = field(default_factory=dict, repr=False)
     link_effect: pd.DataFrame | None = None
+    orders: dict[str, tuple[OrderInfo, ...]] = field(default_factory=dict, repr=False)
 
     def to_json_dict(self) -> dict[str, Any]:
         """Plain dict for JSON: metadata, per-policy summary and paired differences.
@@ -329,19 +352,26 @@ def replication_rule(replications: Any = None, target_rel_halfwidth: Any = None,
     return Replications(None, float(tr), lo, hi, step, conf)
 
 
-def _plans(scenario: Scenario, names: list[str], plans: Mapping[str, Plan] | None, seed: int
-           ) -> dict[str, Plan]:
+def _works(scenario: Scenario, names: list[str], plans: Mapping[str, Plan] | None, seed: int,
+           engine: str, link: str, per_order: int, cycle_method: str | None
+           ) -> tuple[dict[str, Plan], dict[str, Work]]:
+    """Each policy's plan (a pool's order 0) and worker payload (a pool for a randomized one)."""
     chosen: dict[str, Plan] = {}
+    works: dict[str, Work] = {}
     for name in names:
         if plans is not None and name in plans:
             p = plans[name]
             if p.scenario != scenario:
                 raise SimulationError(f"plans[{name!r}]", p.policy,
                                       "was planned for another scenario")
-            chosen[name] = p
+            chosen[name], works[name] = p, payload(p, engine, link)
+        elif name in RANDOMIZED:
+            pool = OrderPool(scenario, name, seed, per_order, cycle_method, engine, link)
+            chosen[name], works[name] = pool.plan(0), pool
         else:
-            chosen[name] = make_plan(scenario, name, seed=seed if name == "random" else None)
-    return chosen
+            p = make_plan(scenario, name, cycle_method=cycle_method)
+            chosen[name], works[name] = p, payload(p, engine, link)
+    return chosen, works
 
 
 def simulate(
@@ -362,6 +392,8 @@ def simulate(
     batch: int | None = None,
     estimator: str = "auto",
     tilt: float | None = None,
+    replications_per_order: int | None = None,
+    cycle_method: str | None = None,
 ) -> SimulationResult:
     """Monte Carlo simulation of the total AoI of one or more policies' plans.
 
@@ -370,13 +402,13 @@ def simulate(
     scenario : Scenario
         The scenario to plan and simulate.
     policy : str or list of str
-        ``"dp"``, ``"greedy"``, ``"random"``, a list of them, ``"all"``
-        (``dp, greedy, random``), or keys of ``plans``.
+        ``"dp"``, ``"greedy"``, ``"random"``, ``"random-round"``, a list of
+        them, ``"all"`` (all four), or keys of ``plans``.
     replications : int, optional
         Number of replications ``>= 1`` (default 1000); not with ``target_rel_halfwidth``.
     seed : int
-        Root seed ``>= 0`` of the replication streams; also the seed of the
-        ``random`` policy's plan.
+        Root seed ``>= 0`` of the replication streams and of the randomized
+        policies' orders.
     n_jobs : int
         Worker processes (loky); ``-1``: all cores, ``1``: in-process.
     engine : {"auto", "des", "vectorized"}
@@ -394,7 +426,8 @@ def simulate(
         do not depend on it.
     plans : mapping of str to Plan, optional
         Precomputed (or synthetic) plans by policy name, used instead of
-        planning; they must belong to ``scenario``.
+        planning; they must belong to ``scenario``. A plan given for a
+        randomized policy is simulated as it is: one order, no pool.
     trace : bool
         Keep a :class:`~aoi_des.engines.records.Trace` per replication (SimPy
         engine; O(N T) memory each).
@@ -413,6 +446,14 @@ def simulate(
         Expected failed updates per replication under the importance
         sampling measure (default 1; :mod:`aoi_des.engines.importance`);
         not with ``estimator="naive"``.
+    replications_per_order : int, optional
+        A randomized policy (``random``, ``random-round``) runs order
+        ``r // replications_per_order`` in replication ``r``, each order
+        drawn from the stream of ``(seed, k)`` and planned on the workers;
+        its interval is computed from the order means
+        (:mod:`aoi_des.engines.pool`). Default 50.
+    cycle_method : {"paper", "threshold", "brute-force"}, optional
+        One-cycle optimizer of the plans (default the scenario's).
 
     Returns
     -------
@@ -432,16 +473,19 @@ def simulate(
         chunk_size = check_integer("chunk_size", chunk_size, minimum=1)
     n_jobs = check_integer("n_jobs", n_jobs)
     names = _resolve_policies(policy, plans)
+    per_order = DEFAULT_PER_ORDER if replications_per_order is None else check_integer(
+        "replications_per_order", replications_per_order, minimum=1)
+    if cycle_method is not None:
+        check_cycle_method(cycle_method)
     if tilt is not None and estimator == "naive":
         raise SimulationError("tilt", tilt, "has no effect with the naive estimator")
     if trace and estimator == "importance":
         raise SimulationError("estimator", estimator, "traces show sample paths of the real "
                               "measure: use the naive estimator with `trace`")
     t_plan = time.perf_counter()
-    chosen = _plans(scenario, names, plans, seed)
+    chosen, works = _works(scenario, names, plans, seed, eng, link, per_order, cycle_method)
     planning_s = time.perf_counter() - t_plan
     t_start = time.perf_counter()
-    works = {name: payload(p, eng, link) for name, p in chosen.items()}
     sampling = sampling_for(works, "naive" if trace else estimator, link,
                             rule.first_checkpoint(), rule.confidence, tilt)
     jobs = [Job(name, 0, w, estimator=sampling[name].estimator, tilt=sampling[name].tilt)
@@ -451,38 +495,53 @@ def simulate(
         run_replications(jobs, rule, seed=seed, link=link, engine=eng, backend=be, sink=sink,
                          chunk_size=chunk_size, trace=bool(trace))
         results = {name: sink.result(name) for name in chosen}
-        effect = None if link == "mean" else _link_effect(chosen, results, sink, seed, be)
-    run = _Run(scenario, chosen, sampling, rule, seed, eng, link)
+        effect = None if link == "mean" else _link_effect(works, results, sink, seed, be)
+    run = _Run(scenario, chosen, works, sampling, rule, seed, eng, link)
     res = run.result(results, sink, bool(trace), time.perf_counter() - t_start, planning_s)
     return res if effect is None else dataclasses.replace(res, link_effect=effect)
 
 
-def _link_effect(chosen: dict[str, Plan], results: dict[str, ChunkResult], sink: _MemorySink,
+def _link_effect(works: dict[str, Work], results: dict[str, ChunkResult], sink: _MemorySink,
                  seed: int, backend: Any) -> pd.DataFrame:
     """The stochastic link's effect per policy: paired against the mean link (CRN).
 
-    The mean-link replications are the same indices, naive sampling, with
-    the vectorized engine: their sensing outcomes are those of the
-    stochastic run wherever its delays leave the same cycles attempted.
+    The mean-link replications are the same indices (and orders), naive
+    sampling, with the vectorized engine: their sensing outcomes are those
+    of the stochastic run wherever its delays leave the same cycles attempted.
     """
     ref = _MemorySink()
-    jobs = [Job(n, 0, payload(p, "vectorized", "mean")) for n, p in chosen.items()]
-    counts = {n: sink.stopped[n][0] for n in chosen}
-    for job in jobs:
-        n = counts[job.key]  # type: ignore[index]
+    naive = SampleEstimator("naive", None)
+    rows = []
+    for name, work in works.items():
+        mean_work: Work = work.for_engine("vectorized", "mean") \
+            if isinstance(work, OrderPool) else payload(_plan_of(work), "vectorized", "mean")
+        job = Job(name, 0, mean_work)
+        n = sink.stopped[name][0]
         run_replications([job], Replications(n, None, n, n, n), seed=seed, link="mean",
                          engine="vectorized", backend=backend, sink=ref)
-    rows = []
-    for name, r in results.items():
-        m = ref.result(name)
-        d = SampleEstimator("naive", None).difference(SampleEstimator("naive", None),
-                                                      r.total_aoi, None, m.total_aoi, None)
-        base = float(np.mean(m.total_aoi))
+        m, r = ref.result(name), results[name]
+        per = job.per_order
+        a = PolicyDraws(naive, r.total_aoi, r.log_weight, per_order=per,
+                        orders=_by_order(r.orders))
+        b = PolicyDraws(naive, m.total_aoi, m.log_weight, per_order=per,
+                        orders=_by_order(m.orders))
+        d = paired_difference(a, b)
+        base = b.estimate().mean
         rows.append({"policy": name, "mean_link_mean": base, **paired_record(d),
                      "diff_percent": 100 * d.mean / base,
                      "diff_ci_low_percent": 100 * d.ci_low / base,
                      "diff_ci_high_percent": 100 * d.ci_high / base})
     return pd.DataFrame(rows)
+
+
+def _plan_of(work: Work) -> Plan:
+    if not isinstance(work, Plan):
+        raise SimulationError("plans", type(work).__name__, "the link effect needs the plans")
+    return work
+
+
+def _by_order(orders: Sequence[OrderInfo] | None) -> dict[int, OrderInfo] | None:
+    return None if orders is None else {o.order: o for o in orders}
 
 
 @dataclass(frozen=True)
@@ -491,33 +550,45 @@ class _Run:
 
     scenario: Scenario
     plans: dict[str, Plan]
+    works: dict[str, Work]
     sampling: dict[Any, Sampling]
     rule: Replications
     seed: int
     engine: str
     link: str
 
+    def draws(self, name: str, r: ChunkResult) -> PolicyDraws:
+        s = self.sampling[name]
+        return PolicyDraws(s.estimator, r.total_aoi, r.log_weight, r.task_aoi,
+                           s.task_baselines, s.per_order, _by_order(r.orders))
+
     def result(self, results: dict[str, ChunkResult], sink: _MemorySink, trace: bool,
                runtime_s: float, planning_s: float) -> SimulationResult:
-        expected: dict[str, Expectation] = {n: expectation(p) for n, p in self.plans.items()}
-        est = {n: self.sampling[n].estimator for n in self.plans}
-        summary = pd.DataFrame([
-            summary_row(n, est[n](r.total_aoi, r.log_weight), expected[n], sink.stopped[n][1])
-            for n, r in results.items()])
+        draws = {n: self.draws(n, r) for n, r in results.items()}
+        expected = {n: None if draws[n].pooled else expectation(p)
+                    for n, p in self.plans.items()}
+        summary = pd.DataFrame([summary_row(n, d, expected[n], sink.stopped[n][1])
+                                for n, d in draws.items()])
         names = self.scenario.task_names
-        task_summary = pd.DataFrame([
-            row for n, r in results.items()
-            for row in task_summary_rows(n, r.task_aoi, r.log_weight, names, expected[n],
-                                         est[n], self.sampling[n].task_baselines)])
-        paired = pd.DataFrame(paired_rows({n: (r.total_aoi, r.log_weight)
-                                           for n, r in results.items()}, est),
-                              columns=PAIRED_COLUMNS)
+        task_summary = pd.DataFrame([row for n, d in draws.items()
+                                     for row in task_summary_rows(n, d, names, expected[n])])
+        paired = pd.DataFrame(paired_rows(draws), columns=PAIRED_COLUMNS)
         traces = {n: r.traces or () for n, r in results.items()} if trace else None
+        orders = {n: r.orders for n, r in results.items() if r.orders is not None}
         meta = output.run_metadata(
             self.scenario, seed=self.seed, engine=self.engine, link=self.link,
             policies=list(self.plans), replications=self.rule.record(),
-            plans={n: {"policy": p.policy, "seed": p.seed, "cycles": len(p),
-                       "sampling": self.sampling[n].record()} for n, p in self.plans.items()})
-        return SimulationResult(replications_table(results, names), summary, task_summary,
-                                paired, self.plans, self.seed, self.engine, self.link,
-                                self.rule, traces, runtime_s, planning_s, meta)
+            plans={n: self._plan_record(n, p, orders.get(n)) for n, p in self.plans.items()})
+        per_order = {n: s.per_order for n, s in self.sampling.items()}
+        return SimulationResult(replications_table(results, names, per_order), summary,
+                                task_summary, paired, self.plans, self.seed, self.engine,
+                                self.link, self.rule, traces, runtime_s, planning_s, meta,
+                                orders=orders)
+
+    def _plan_record(self, name: str, p: Plan, orders: tuple[OrderInfo, ...] | None
+                     ) -> dict[str, Any]:
+        rec: dict[str, Any] = {"policy": p.policy, "seed": p.seed, "cycles": len(p),
+                               "sampling": self.sampling[name].record()}
+        if orders is not None:
+            rec.update(orders=len(orders), order_tasks=[list(o.tasks) for o in orders])
+        return rec

@@ -32,6 +32,7 @@ the results: replication ``r`` depends only on ``(seed, r)``.
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 import traceback
@@ -42,14 +43,14 @@ from typing import Protocol
 
 import numpy as np
 
-from aoi_des.engines.chunk import ChunkResult, run_chunk
+from aoi_des.engines.chunk import ChunkResult
 from aoi_des.engines.importance import Tilt
+from aoi_des.engines.pool import OrderPool, Work, run_work
 from aoi_des.engines.vectorized import CompiledPlan
 from aoi_des.errors import AoiDesError
 from aoi_des.experiments.backends import Backend
-from aoi_des.experiments.estimators import SampleEstimator
+from aoi_des.experiments.estimators import Draws, SampleEstimator
 from aoi_des.experiments.stats import Estimate, Replications
-from aoi_des.planning.schedule import Plan
 
 __all__ = ["PILOT", "SERIAL_BELOW_S", "DriverRecord", "Job", "Sink", "contiguous",
            "error_text", "run_replications"]
@@ -76,29 +77,36 @@ class Job:
     group : hashable
         Jobs of one group (the policies of one point) share replication
         indices and are judged together.
-    work : Plan or CompiledPlan
-        The worker payload (:func:`aoi_des.engines.chunk.payload`).
+    work : Plan, CompiledPlan or OrderPool
+        The worker payload (:func:`aoi_des.engines.chunk.payload`, or the
+        orders of a randomized policy, :mod:`aoi_des.engines.pool`).
     done : set of int
         Replication indices already done (stored by an earlier run).
     estimator : SampleEstimator
         Turns the job's totals into the estimate the stopping rule judges.
-    tilt : Tilt, optional
+    tilt : Tilt or float, optional
         Importance sampling of the failed updates (with ``estimator.name ==
-        "importance"``).
+        "importance"``): the plan's tilt, or for a pool the target of the
+        tilt of each order.
     """
 
     key: Hashable
     group: Hashable
-    work: Plan | CompiledPlan
+    work: Work
     done: set[int] = field(default_factory=set)
     estimator: SampleEstimator = field(default_factory=lambda: SampleEstimator("naive", None))
-    tilt: Tilt | None = None
+    tilt: Tilt | float | None = None
     seconds_per_replication: float | None = None
     failed: bool = False
 
-    def estimate(self, samples: tuple[np.ndarray, np.ndarray]) -> Estimate:
-        """The estimate of the job's mean total AoI from ``(total_aoi, log_weight)``."""
-        return self.estimator(*samples)
+    @property
+    def per_order(self) -> int | None:
+        """Replications per order of a pool (None for a plan)."""
+        return self.work.per_order if isinstance(self.work, OrderPool) else None
+
+    def estimate(self, draws: Draws) -> Estimate:
+        """The estimate of the job's mean total AoI from its :class:`Draws`."""
+        return self.estimator.estimate(draws)
 
     def prefix(self) -> int:
         """Length of the contiguous prefix ``0..k-1`` of done indices."""
@@ -117,8 +125,8 @@ class Sink(Protocol):
     def add(self, job: Job, chunk: ChunkResult) -> None:
         """Keep one chunk of records."""
 
-    def samples(self, job: Job, stop: int) -> tuple[np.ndarray, np.ndarray]:
-        """Total AoI [slots] and log-weight of replications ``0..stop-1`` of a job."""
+    def samples(self, job: Job, stop: int) -> Draws:
+        """Total AoI [slots], log-weight (and a pool's clusters) of replications ``0..stop-1``."""
 
     def finish(self, jobs: Sequence[Job], replications: int, target_met: bool) -> None:
         """The group of ``jobs`` stopped at ``replications``."""
@@ -162,8 +170,8 @@ def error_text(e: BaseException) -> str:
     return f"{type(e).__name__}: {e}{where}"
 
 
-def _chunk_task(key: Hashable, work: Plan | CompiledPlan, seed: int, start: int, stop: int,
-                link: str, engine: str, trace: bool, tilt: Tilt | None = None
+def _chunk_task(key: Hashable, work: Work, seed: int, start: int, stop: int,
+                link: str, engine: str, trace: bool, tilt: Tilt | float | None = None
                 ) -> tuple[Hashable, int, int, ChunkResult | None, float, BaseException | None]:
     """Worker side: one chunk of job ``key``, timed; an error is returned, not raised.
 
@@ -172,7 +180,7 @@ def _chunk_task(key: Hashable, work: Plan | CompiledPlan, seed: int, start: int,
     """
     t0 = time.perf_counter()
     try:
-        res = run_chunk(work, seed, start, stop, link, engine, trace, tilt)
+        res = run_work(work, seed, start, stop, link, engine, trace, tilt)
     except Exception as e:
         return key, start, stop, None, time.perf_counter() - t0, e
     return key, start, stop, res, time.perf_counter() - t0, None
@@ -262,7 +270,9 @@ class _Driver:
             if not missing:
                 continue
             a, b = _runs(missing)[0]
-            b = min(b, a + size)
+            m = job.per_order
+            # A pool's pilot is the rest of one order (its planning included).
+            b = min(b, a + size) if m is None else min(b, (a // m + 1) * m)
             out = _chunk_task(job.key, job.work, self.seed, a, b, self.link, self.engine,
                               self.trace, job.tilt)
             self._accept(job, *out[1:])
@@ -287,8 +297,15 @@ class _Driver:
                 if isinstance(job.work, CompiledPlan) and job.work.n_draws:
                     size = min(size, max(PILOT["vectorized"],
                                          MAX_CHUNK_DRAWS // job.work.n_draws))
+            per = job.per_order
+            if per is not None:
+                # Whole orders per chunk, cut at order boundaries: each order
+                # is planned by one worker.
+                size = per * max(1, round(size / per))
             for a, b in _runs(m):
-                tasks.extend((job, s, min(b, s + size)) for s in range(a, b, size))
+                cuts = [a, *range((a // size + 1) * size, b, size), b] if per is not None \
+                    else [*range(a, b, size), b]
+                tasks.extend((job, s, e) for s, e in itertools.pairwise(cuts))
         return tasks, seconds
 
     def round(self) -> None:

@@ -22,7 +22,14 @@ from aoi_des.errors import CampaignError, FieldError, SimulationError, choice_er
 from aoi_des.experiments import output
 from aoi_des.experiments.estimators import SampleEstimator
 from aoi_des.experiments.replications import contiguous
-from aoi_des.experiments.results import Expectation, paired_record, summary_row, task_columns
+from aoi_des.experiments.results import (
+    Expectation,
+    PolicyDraws,
+    paired_difference,
+    paired_record,
+    summary_row,
+    task_columns,
+)
 from aoi_des.experiments.stats import Estimate, Replications
 from aoi_des.experiments.store import CampaignStore, PlanRow, open_store
 
@@ -30,9 +37,6 @@ __all__ = ["EXPORT_FORMATS", "campaign_metadata", "campaign_paired", "campaign_s
            "campaign_summary", "export", "replications_frame"]
 
 EXPORT_FORMATS = ("csv", "parquet")
-
-#: ``(total_aoi, log_weight)`` of one (point, policy)'s replications.
-Samples = tuple[np.ndarray, np.ndarray]
 
 
 def _definition(store: CampaignStore) -> dict[str, Any]:
@@ -118,39 +122,50 @@ def _reference(policies: list[str], reference: str) -> str:
                        "policy of this campaign")
 
 
+def _sampling(p: PlanRow | None) -> dict[str, Any]:
+    return dict(((p.plan if p is not None else None) or {}).get("sampling") or {})
+
+
 def _estimator(p: PlanRow | None, conf: float) -> SampleEstimator:
     """The estimator a (point, policy) was sampled for (naive for stores without one)."""
-    s = ((p.plan if p is not None else None) or {}).get("sampling") or {}
+    s = _sampling(p)
     return SampleEstimator(s.get("estimator", "naive"), s.get("all_success_total"), conf)
 
 
-def _difference(ea: SampleEstimator, eb: SampleEstimator, a: Samples, b: Samples) -> Estimate:
+def _draws(st: CampaignStore, p: PlanRow | None, key: tuple[int, str], stop: int,
+           conf: float) -> PolicyDraws:
+    """A (point, policy)'s replications ``0..stop-1`` (with a pool's orders)."""
+    total, lw = st.samples(key[0], key[1], stop=stop)
+    per = _sampling(p).get("replications_per_order")
+    return PolicyDraws(_estimator(p, conf), total, lw, per_order=per,
+                       orders=st.orders(*key) if per else None)
+
+
+def _difference(a: PolicyDraws, b: PolicyDraws) -> Estimate:
     try:
-        return ea.difference(eb, a[0], a[1], b[0], b[1])
+        return paired_difference(a, b)
     except FieldError as e:  # the policies of a point were sampled differently
         return Estimate(0, math.nan, math.nan, math.nan, math.nan, math.nan, math.nan,
-                        ea.confidence, ea.name, reliable=False, note=e.reason)
+                        a.estimator.confidence, a.estimator.name, reliable=False, note=e.reason)
 
 
-def _summary_row(p: PlanRow, pt: Mapping[str, Any], cols: list[str], x: Samples,
-                 ref: Samples, ref_row: PlanRow | None, reference: str, conf: float
-                 ) -> dict[str, Any]:
+def _summary_row(p: PlanRow, pt: Mapping[str, Any], cols: list[str], x: PolicyDraws,
+                 ref: PolicyDraws, reference: str) -> dict[str, Any]:
     expected = None if p.expected_exact is None else Expectation(
         p.expected_exact, p.expected_approx if p.expected_approx is not None else math.nan,
         [], [])
     row: dict[str, Any] = {"point": p.point, **{c: pt["grid"].get(c) for c in cols}}
-    est_p, est_r = _estimator(p, conf), _estimator(ref_row, conf)
-    own = est_p(*x)
-    row.update(summary_row(p.policy, own, expected, p.target_met))
+    own = x.estimate()
+    row.update(summary_row(p.policy, x, expected, p.target_met))
     plan = p.plan or {}
     row.update({"status": p.status, "n_cycles": plan.get("n_cycles"),
                 "sensing_to_transmission_ratio": plan.get("sensing_to_transmission_ratio"),
                 "reference": reference})
-    d = paired_record(_difference(est_p, est_r, x, ref))
+    d = paired_record(_difference(x, ref))
     n = d["diff_n"]
     if p.policy == reference and n:
         d.update(diff_mean=0.0, diff_std=0.0, diff_se=0.0, diff_ci_low=0.0, diff_ci_high=0.0)
-    rm = est_r(*ref).mean if len(ref[0]) else math.nan
+    rm = ref.estimate().mean if len(ref.total) else math.nan
     row.update({k: v for k, v in d.items() if k not in ("confidence", "estimator")})
     pm = own.mean
     row["reduction_by_reference_pct"] = 100 * (pm - rm) / pm if n and pm else math.nan
@@ -187,12 +202,12 @@ def campaign_summary(store_path: str | Path, reference: str = "dp") -> pd.DataFr
         used = _used_counts(st)
         points = {pt["point"]: pt for pt in st.points()}
         cols = _grid_columns(points)
-        data = {k: st.samples(k[0], k[1], stop=n) for k, n in used.items()}
         plans = {(p.point, p.policy): p for p in st.plans()}
-        empty: Samples = (np.zeros(0, dtype=np.int64), np.zeros(0))
+        data = {k: _draws(st, plans.get(k), k, n, conf) for k, n in used.items()}
+        empty = PolicyDraws(SampleEstimator("naive", None, conf), np.zeros(0, dtype=np.int64),
+                            np.zeros(0))
         rows = [_summary_row(p, points[p.point], cols, data[(p.point, p.policy)],
-                             data.get((p.point, reference), empty),
-                             plans.get((p.point, reference)), reference, conf)
+                             data.get((p.point, reference), empty), reference)
                 for p in plans.values()]
     return pd.DataFrame(rows)
 
@@ -218,11 +233,11 @@ def campaign_paired(store_path: str | Path) -> pd.DataFrame:
         plans = {(p.point, p.policy): p for p in st.plans()}
         rows = []
         for i, pt in points.items():
-            samples = {pol: st.samples(i, pol, stop=used.get((i, pol), 0)) for pol in policies}
-            est = {pol: _estimator(plans.get((i, pol)), conf) for pol in policies}
+            draws = {pol: _draws(st, plans.get((i, pol)), (i, pol), used.get((i, pol), 0), conf)
+                     for pol in policies}
             for a_i, a in enumerate(policies):
                 for b in policies[a_i + 1:]:
-                    d = _difference(est[a], est[b], samples[a], samples[b])
+                    d = _difference(draws[a], draws[b])
                     rows.append({"point": i, **{c: pt["grid"].get(c) for c in cols},
                                  "policy_a": a, "policy_b": b, **paired_record(d)})
     return pd.DataFrame(rows)
@@ -244,11 +259,14 @@ def replications_frame(store_path: str | Path) -> pd.DataFrame:
     Columns: ``point``, the grid columns, then the per-replication columns of
     :mod:`aoi_des.experiments.results` (``policy``, ``replication``,
     ``total_aoi``, ``task_aoi_<task>``, ``peak_aoi_<task>``, ``attempted``,
-    ``successful``, ``delivered``) and ``engine``.
+    ``successful``, ``delivered``, ``log_weight``, and ``order`` when a
+    randomized policy ran) and ``engine``.
     """
     with open_store(store_path) as st:
         df = st.replications_frame()
         points = {p["point"]: p for p in st.points()}
+        per_order = {(p.point, p.policy): _sampling(p).get("replications_per_order")
+                     for p in st.plans()}
     cols = _grid_columns(points)
     width = len(df["task_aoi"].iloc[0]) if len(df) else 0
     names = _task_names(points, width)
@@ -258,8 +276,13 @@ def replications_frame(store_path: str | Path) -> pd.DataFrame:
                         columns=[f"peak_aoi_{n}" for n in names], index=df.index)
     base = df.drop(columns=["task_aoi", "peak_aoi"])
     out = pd.concat([base[["point", "policy", "replication", "total_aoi"]], task, peak,
-                     base[["attempted", "successful", "delivered", "log_weight", "engine"]]],
+                     base[["attempted", "successful", "delivered", "log_weight"]]],
                     axis=1)
+    if any(v is not None for v in per_order.values()):
+        m = pd.array([per_order.get((int(a), str(b))) for a, b in
+                      zip(df["point"], df["policy"], strict=True)], dtype="Int64")
+        out["order"] = pd.array(df["replication"].to_numpy(), dtype="Int64") // m
+    out["engine"] = base["engine"]
     grid = pd.DataFrame([{"point": i, **{c: p["grid"].get(c) for c in cols}}
                          for i, p in points.items()], columns=["point", *cols])
     out = grid.merge(out, on="point", how="right")

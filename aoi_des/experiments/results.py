@@ -34,28 +34,32 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import pandas as pd
+from numpy.typing import NDArray
 
 from aoi_des.engines.chunk import ChunkResult
-from aoi_des.experiments.estimators import SampleEstimator
+from aoi_des.engines.records import OrderInfo
+from aoi_des.errors import SimulationError
+from aoi_des.experiments.estimators import Draws, SampleEstimator, pool_draws
 from aoi_des.experiments.stats import Estimate
 from aoi_des.planning.expected import expected_total_aoi
 from aoi_des.planning.schedule import Plan
 
-__all__ = ["PAIRED_COLUMNS", "STAT_COLUMNS", "SUMMARY_COLUMNS", "Expectation", "expectation",
-           "paired_rows", "replications_table", "summary_row", "task_columns",
-           "task_summary_rows"]
+__all__ = ["PAIRED_COLUMNS", "STAT_COLUMNS", "SUMMARY_COLUMNS", "Expectation", "PolicyDraws",
+           "expectation", "paired_difference", "paired_rows", "pool_expectation",
+           "replications_table", "summary_row", "task_columns", "task_summary_rows"]
 
 STAT_COLUMNS = ["replications", "mean", "std", "se", "ci_low", "ci_high", "half_width",
                 "relative_half_width", "confidence", "estimator", "events",
-                "effective_sample_size", "reliable", "note"]
+                "effective_sample_size", "reliable", "note", "orders"]
 SUMMARY_COLUMNS = ["policy", *STAT_COLUMNS, "target_met", "expected_exact", "expected_approx",
-                   "dev_exact_se", "dev_approx_se"]
+                   "expected_exact_se", "expected_approx_se", "dev_exact_se", "dev_approx_se"]
 PAIRED_COLUMNS = ["policy_a", "policy_b", "diff_n", "diff_mean", "diff_std", "diff_se",
-                  "diff_ci_low", "diff_ci_high", "confidence", "estimator"]
+                  "diff_ci_low", "diff_ci_high", "confidence", "estimator", "diff_orders"]
 
 
 def task_columns(names: Sequence[str]) -> list[str]:
@@ -66,21 +70,36 @@ def task_columns(names: Sequence[str]) -> list[str]:
 
 
 class Expectation:
-    """The analytical expectations of a plan under the mean link [slots].
+    """The analytical expectations of a plan, or of a randomized policy, under the mean link.
 
     Attributes
     ----------
     exact, approx : float
-        Expected total AoI, exact and under the paper's P~1 approximation.
+        Expected total AoI, exact and under the paper's P~1 approximation
+        [slots]; for a randomized policy the mean over the orders simulated.
     exact_task, approx_task : ndarray, shape (N,)
         The same per task.
+    orders : int or None
+        Orders averaged (None: one plan, the values are exact).
+    exact_se, approx_se : float
+        Standard errors of the means over orders (NaN for one plan).
+    by_order : dict of str to ndarray, optional
+        Per order ``k``: ``exact`` and ``approx`` (K,), ``exact_task`` and
+        ``approx_task`` (K, N).
     """
 
-    def __init__(self, exact: float, approx: float, exact_task: Any, approx_task: Any) -> None:
+    def __init__(self, exact: float, approx: float, exact_task: Any, approx_task: Any,
+                 orders: int | None = None, exact_se: float = math.nan,
+                 approx_se: float = math.nan,
+                 by_order: dict[str, NDArray[np.float64]] | None = None) -> None:
         self.exact = float(exact)
         self.approx = float(approx)
         self.exact_task = np.asarray(exact_task, dtype=float)
         self.approx_task = np.asarray(approx_task, dtype=float)
+        self.orders = orders
+        self.exact_se = float(exact_se)
+        self.approx_se = float(approx_se)
+        self.by_order = by_order
 
 
 def expectation(plan: Plan) -> Expectation:
@@ -90,18 +109,118 @@ def expectation(plan: Plan) -> Expectation:
                        expected_total_aoi(plan, "approx", per_task=True))
 
 
-def replications_table(results: Mapping[str, ChunkResult], task_names: Sequence[str]
-                       ) -> pd.DataFrame:
+def pool_expectation(orders: Sequence[OrderInfo]) -> Expectation:
+    """:class:`Expectation` of a randomized policy: the mean over the orders simulated."""
+    k = len(orders)
+    by = {"exact": np.array([o.exact for o in orders], dtype=float),
+          "approx": np.array([o.approx for o in orders], dtype=float),
+          "exact_task": np.array([o.exact_task for o in orders], dtype=float).reshape(k, -1),
+          "approx_task": np.array([o.approx_task for o in orders], dtype=float).reshape(k, -1)}
+
+    def se(v: NDArray[np.float64]) -> float:
+        return float(np.std(v, ddof=1) / math.sqrt(k)) if k >= 2 else math.nan
+
+    def mean(v: NDArray[np.float64]) -> Any:
+        return v.mean(axis=0) if k else np.full(v.shape[1:], math.nan)
+
+    return Expectation(mean(by["exact"]), mean(by["approx"]), mean(by["exact_task"]),
+                       mean(by["approx_task"]), k, se(by["exact"]), se(by["approx"]), by)
+
+
+@dataclass(frozen=True)
+class PolicyDraws:
+    """One policy's replications ``0..n-1`` at one point, as the tables need them.
+
+    Attributes
+    ----------
+    estimator : SampleEstimator
+    total : ndarray of int64, shape (n,)
+        Total AoI [slots].
+    log_weight : ndarray, shape (n,)
+    task : ndarray of int64, shape (n, N), optional
+        Per-task totals [slots] (for the task table).
+    task_baselines : tuple of float, optional
+        A plan's per-task all-success totals.
+    per_order : int, optional
+        Replications per order of a randomized policy.
+    orders : dict of int to OrderInfo, optional
+        Its orders by index.
+    """
+
+    estimator: SampleEstimator
+    total: NDArray[np.int64]
+    log_weight: NDArray[np.float64]
+    task: NDArray[np.int64] | None = None
+    task_baselines: tuple[float, ...] | None = None
+    per_order: int | None = None
+    orders: Mapping[int, OrderInfo] | None = None
+
+    @property
+    def pooled(self) -> bool:
+        """Whether the replications are grouped by order (a randomized policy)."""
+        return self.per_order is not None
+
+    def draws(self, task: int | None = None) -> Draws:
+        """The total's (or one task's) :class:`~aoi_des.experiments.estimators.Draws`."""
+        x = self.total if task is None else np.asarray(self.task)[:, task]
+        return pool_draws(x, self.log_weight, self.per_order, self.orders, task)
+
+    def estimator_of(self, task: int | None) -> SampleEstimator:
+        if task is None or self.pooled:
+            return self.estimator
+        return self.estimator.with_baseline(None if self.task_baselines is None
+                                            else float(self.task_baselines[task]))
+
+    def estimate(self, task: int | None = None) -> Estimate:
+        """The estimate of the mean total (or task total) AoI [slots]."""
+        return self.estimator_of(task).estimate(self.draws(task))
+
+    def expectation(self) -> Expectation | None:
+        """A pool's expectation over the orders of its replications (None for a plan)."""
+        if not self.pooled or not len(self.total):
+            return None
+        k = (len(self.total) - 1) // int(self.per_order or 1) + 1
+        infos = [(self.orders or {}).get(i) for i in range(k)]
+        return pool_expectation([o for o in infos if o is not None]) \
+            if all(o is not None for o in infos) else None
+
+    def deviation(self, est: Estimate, expected: Expectation | None, which: str,
+                  task: int | None = None) -> float:
+        """``(mean - expected) / se``: for a pool, paired with each order's own value."""
+        value = None if expected is None else (
+            getattr(expected, which) if task is None
+            else float(getattr(expected, f"{which}_task")[task]))
+        if value is None or not math.isfinite(value) or est.n < 2:
+            return math.nan
+        if not self.pooled or expected is None or expected.by_order is None:
+            return float(est.deviation_se(value))
+        d = self.draws(task)
+        assert d.cluster is not None
+        per = expected.by_order[which] if task is None \
+            else expected.by_order[f"{which}_task"][:, task]
+        ref = per[d.cluster]
+        base = None if d.baseline is None else d.baseline - ref
+        e = self.estimator_of(task)(d.values - ref, d.log_weight, baseline=base,
+                                    cluster=d.cluster)
+        return float(e.deviation_se(0.0))
+
+
+def replications_table(results: Mapping[str, ChunkResult], task_names: Sequence[str],
+                       per_order: Mapping[str, int | None] | None = None) -> pd.DataFrame:
     """One row per replication and policy (columns in the module docstring).
 
     Compact columns (about 80 bytes per replication with N = 5): the AoI
     totals need int64, the peaks (``<= T + A(0)``) and the update counts fit
-    int32; the policy is categorical.
+    int32; the policy is categorical. ``per_order`` gives the replications
+    per order of the randomized policies: their rows get the ``order`` they
+    ran (missing for the others).
     """
+    per_order = per_order or {}
+    pooled = any(v is not None for v in per_order.values())
     names = task_columns(task_names)
     policies = pd.CategoricalDtype(list(results))
     frames = []
-    for code, res in enumerate(results.values()):
+    for code, (name, res) in enumerate(results.items()):
         cols: dict[str, Any] = {
             "policy": pd.Categorical.from_codes(np.full(len(res), code, dtype=np.int8),
                                                 dtype=policies),
@@ -115,49 +234,51 @@ def replications_table(results: Mapping[str, ChunkResult], task_names: Sequence[
         cols.update(attempted=res.attempted.astype(np.int32),
                     successful=res.successful.astype(np.int32),
                     delivered=res.delivered.astype(np.int32), log_weight=res.log_weight)
+        if pooled:
+            m = per_order.get(name)
+            cols["order"] = pd.array(res.replication // m if m else [None] * len(res),
+                                     dtype="Int64")
         frames.append(pd.DataFrame(cols, copy=False))
     if not frames:
         return pd.DataFrame(columns=["policy", "replication", "total_aoi"])
     return frames[0] if len(frames) == 1 else pd.concat(frames, ignore_index=True)
 
 
-def _dev(est: Any, expected: float | None) -> float:
-    if expected is None or not math.isfinite(expected) or est.n < 2:
-        return math.nan
-    return float(est.deviation_se(expected))
+def _expected_columns(expected: Expectation | None) -> dict[str, Any]:
+    return {"expected_exact": math.nan if expected is None else expected.exact,
+            "expected_approx": math.nan if expected is None else expected.approx,
+            "expected_exact_se": math.nan if expected is None else expected.exact_se,
+            "expected_approx_se": math.nan if expected is None else expected.approx_se}
 
 
-def summary_row(policy: str, est: Estimate, expected: Expectation | None,
+def summary_row(policy: str, draws: PolicyDraws, expected: Expectation | None,
                 target_met: bool | None = None) -> dict[str, Any]:
-    """The summary row of one policy from the estimate of its mean total AoI [slots]."""
-    ex = expected.exact if expected is not None else None
-    ap = expected.approx if expected is not None else None
-    return {"policy": policy, **est.record(), "target_met": target_met,
-            "expected_exact": math.nan if ex is None else ex,
-            "expected_approx": math.nan if ap is None else ap,
-            "dev_exact_se": _dev(est, ex), "dev_approx_se": _dev(est, ap)}
+    """The summary row of one policy from its replications (total AoI [slots]).
 
-
-def task_summary_rows(policy: str, task_aoi: Any, log_weight: Any, task_names: Sequence[str],
-                      expected: Expectation | None, estimator: SampleEstimator,
-                      task_baselines: Sequence[float] | None) -> list[dict[str, Any]]:
-    """One row per task of one policy from its (R, N) per-task totals [slots].
-
-    ``task_baselines`` are the tasks' all-success totals (the control variate
-    of the importance estimator; None under a stochastic link).
+    For a randomized policy ``expected`` defaults to the mean over its orders.
     """
+    expected = draws.expectation() or expected if draws.pooled else expected
+    est = draws.estimate()
+    return {"policy": policy, **est.record(), "target_met": target_met,
+            **_expected_columns(expected),
+            "dev_exact_se": draws.deviation(est, expected, "exact"),
+            "dev_approx_se": draws.deviation(est, expected, "approx")}
+
+
+def task_summary_rows(policy: str, draws: PolicyDraws, task_names: Sequence[str],
+                      expected: Expectation | None) -> list[dict[str, Any]]:
+    """One row per task of one policy from its (n, N) per-task totals [slots]."""
+    expected = draws.expectation() or expected if draws.pooled else expected
     rows = []
-    x = np.asarray(task_aoi)
     for k, tn in enumerate(task_names):
-        est_k = estimator.with_baseline(None if task_baselines is None
-                                        else float(task_baselines[k]))
-        est = est_k(x[:, k] if x.size else np.zeros(0, dtype=np.int64), log_weight)
-        ex = float(expected.exact_task[k]) if expected is not None else None
-        ap = float(expected.approx_task[k]) if expected is not None else None
+        est = draws.estimate(k)
+        ex = None if expected is None else float(expected.exact_task[k])
+        ap = None if expected is None else float(expected.approx_task[k])
         rows.append({"policy": policy, "task": tn, **est.record(),
                      "expected_exact": math.nan if ex is None else ex,
                      "expected_approx": math.nan if ap is None else ap,
-                     "dev_exact_se": _dev(est, ex), "dev_approx_se": _dev(est, ap)})
+                     "dev_exact_se": draws.deviation(est, expected, "exact", k),
+                     "dev_approx_se": draws.deviation(est, expected, "approx", k)})
     return rows
 
 
@@ -165,20 +286,32 @@ def paired_record(d: Estimate) -> dict[str, Any]:
     """``diff_*`` columns of a paired difference (:meth:`SampleEstimator.difference`)."""
     return {"diff_n": d.n, "diff_mean": d.mean, "diff_std": d.std, "diff_se": d.se,
             "diff_ci_low": d.ci_low, "diff_ci_high": d.ci_high, "confidence": d.confidence,
-            "estimator": d.estimator}
+            "estimator": d.estimator, "diff_orders": d.clusters}
 
 
-def paired_rows(samples: Mapping[str, tuple[Any, Any]],
-                estimators: Mapping[str, SampleEstimator]) -> list[dict[str, Any]]:
-    """Every pair of policies ``(a, b)``, ``a`` before ``b`` in the given order.
+def paired_difference(a: PolicyDraws, b: PolicyDraws) -> Estimate:
+    """``E[a] - E[b]`` from the common replication indices (clustered by a pool's orders).
 
-    ``samples[p]`` is ``(total_aoi, log_weight)`` of policy ``p``.
+    Two pools cluster on their shared order index ``r // m`` (the same
+    ``m``): the pair of orders of one index is one cluster.
     """
-    names = list(samples)
+    n = min(len(a.total), len(b.total))
+    da, db = a.draws(), b.draws()
+    if a.pooled and b.pooled and a.per_order != b.per_order:
+        raise SimulationError("replications_per_order", (a.per_order, b.per_order),
+                              "paired pools need the same replications per order")
+    cluster = da.cluster if da.cluster is not None else db.cluster
+    return a.estimator.difference(b.estimator, da.values, da.log_weight, db.values,
+                                  db.log_weight, baseline_a=da.baseline, baseline_b=db.baseline,
+                                  cluster=None if cluster is None else cluster[:n])
+
+
+def paired_rows(draws: Mapping[str, PolicyDraws]) -> list[dict[str, Any]]:
+    """Every pair of policies ``(a, b)``, ``a`` before ``b`` in the given order."""
+    names = list(draws)
     out = []
     for i, a in enumerate(names):
         for b in names[i + 1:]:
-            (xa, wa), (xb, wb) = samples[a], samples[b]
-            d = estimators[a].difference(estimators[b], xa, wa, xb, wb)
+            d = paired_difference(draws[a], draws[b])
             out.append({"policy_a": a, "policy_b": b, **paired_record(d)})
     return out

@@ -30,13 +30,15 @@ import numpy as np
 
 from aoi_des.config.scenario import Scenario
 from aoi_des.engines.chunk import ChunkResult, payload, resolve_engine
+from aoi_des.engines.pool import OrderPool, Work
 from aoi_des.experiments.backends import Backend, open_backend
 from aoi_des.experiments.campaign import Campaign, load_campaign
-from aoi_des.experiments.estimators import Sampling, sampling_for
+from aoi_des.experiments.estimators import Draws, Sampling, pool_draws, sampling_for
 from aoi_des.experiments.replications import Job, error_text, run_replications
 from aoi_des.experiments.store import CampaignStore, check_file, now, open_for_run
 from aoi_des.planning.expected import expected_total_aoi
 from aoi_des.planning.policies import plan
+from aoi_des.planning.randomized import RANDOMIZED
 from aoi_des.planning.schedule import Plan
 
 __all__ = ["RunRecord", "plan_summary", "run_campaign"]
@@ -136,8 +138,10 @@ class _StoreSink:
     def add(self, job: Job, chunk: ChunkResult) -> None:
         self.store.add_chunk(*_pair(job), chunk)
 
-    def samples(self, job: Job, stop: int) -> tuple[np.ndarray, np.ndarray]:
-        return self.store.samples(*_pair(job), stop=stop)
+    def samples(self, job: Job, stop: int) -> Draws:
+        total, lw = self.store.samples(*_pair(job), stop=stop)
+        per = job.per_order
+        return pool_draws(total, lw, per, self.store.orders(*_pair(job)) if per else None)
 
     def finish(self, jobs: Sequence[Job], replications: int, target_met: bool) -> None:
         for j in jobs:
@@ -347,7 +351,7 @@ def _jobs(campaign: Campaign, store: CampaignStore, planned: dict[tuple[int, str
           summaries: dict[tuple[int, str], dict[str, Any]]) -> list[Job]:
     """The driver's jobs, with each point's sampling (estimator, tilt) chosen and stored."""
     engine = resolve_engine(campaign.engine, campaign.link)  # checked when loaded
-    works = {key: payload(planned[key], engine, campaign.link) for key in sorted(planned)}
+    works = {key: _work(planned[key], key[1], campaign, engine) for key in sorted(planned)}
     by_point: dict[int, dict[tuple[int, str], Any]] = {}
     for key, w in works.items():
         by_point.setdefault(key[0], {})[key] = w
@@ -364,6 +368,16 @@ def _jobs(campaign: Campaign, store: CampaignStore, planned: dict[tuple[int, str
         done = set(indices.get(key, np.zeros(0, dtype=np.int64)).tolist())
         jobs.append(Job(key, key[0], w, done, estimator=s.estimator, tilt=s.tilt))
     return jobs
+
+
+def _work(p: Plan, policy: str, campaign: Campaign, engine: str) -> Work:
+    """A plan's payload, or for a randomized policy its pool (``p``: the pool's order 0)."""
+    if policy not in RANDOMIZED:
+        return payload(p, engine, campaign.link)
+    pool = OrderPool(p.scenario, policy, campaign.seed, campaign.replications_per_order,
+                     None, engine, campaign.link)
+    pool.adopt(0, p)
+    return pool
 
 
 def _execute(campaign: Campaign, store: CampaignStore, be: Backend, rec: RunRecord,

@@ -10,7 +10,13 @@ Intervals
 (``ddof = 1``) and the two-sided Student-t interval
 ``mean -+ t_{(1+c)/2, n-1} s / sqrt(n)``; :func:`paired_difference` the same
 for ``a - b`` over paired replications (common random numbers: replication
-``r`` of every policy reads the same streams). The t quantile is
+``r`` of every policy reads the same streams). :func:`cluster_estimate` is
+the interval of grouped replications -- those of a randomized policy share
+their task order in groups (:mod:`aoi_des.engines.pool`), so they are not
+independent: the mean of the ``K`` group means, with the t-interval of
+those means (``K - 1`` degrees of freedom). Its variance estimate contains
+the spread over orders and over outcomes together; it is unbiased for any
+group sizes, and the groups of one run differ in size only in the last one. The t quantile is
 :func:`scipy.special.stdtrit`, the inverse of Student's t distribution
 function, the same numbers as ``scipy.stats.t.ppf`` without the cost of
 importing ``scipy.stats``.
@@ -43,7 +49,8 @@ from scipy.special import stdtrit
 
 from aoi_des.errors import SimulationError
 
-__all__ = ["Estimate", "Replications", "estimate", "paired_difference", "t_quantile"]
+__all__ = ["Estimate", "Replications", "cluster_estimate", "estimate", "paired_difference",
+           "t_quantile"]
 
 #: Growth factor on the projected need at a failed checkpoint (overshoot a little
 #: rather than stop at many checkpoints).
@@ -87,6 +94,10 @@ class Estimate:
         Whether the interval can be trusted (see ``note`` when not).
     note : str
         Why the interval is flagged, in words ("" when reliable).
+    clusters : int or None
+        Groups of replications the interval was computed from (the orders of
+        a randomized policy, :func:`cluster_estimate`); None: independent
+        replications.
     """
 
     n: int
@@ -102,6 +113,7 @@ class Estimate:
     effective_sample_size: float | None = None
     reliable: bool = True
     note: str = ""
+    clusters: int | None = None
 
     @property
     def relative_half_width(self) -> float:
@@ -126,7 +138,7 @@ class Estimate:
                 "half_width": self.half_width, "relative_half_width": self.relative_half_width,
                 "confidence": self.confidence, "estimator": self.estimator,
                 "events": self.events, "effective_sample_size": self.effective_sample_size,
-                "reliable": self.reliable, "note": self.note}
+                "reliable": self.reliable, "note": self.note, "orders": self.clusters}
 
 
 def _check_confidence(confidence: float) -> float:
@@ -171,6 +183,38 @@ def estimate(values: Any, confidence: float = 0.95) -> Estimate:
                         note="every replication gave the same value: no interval")
     hw = t_quantile(confidence, n) * se
     return Estimate(n, mean, std, se, mean - hw, mean + hw, hw, confidence)
+
+
+def cluster_estimate(values: Any, cluster: Any, confidence: float = 0.95) -> Estimate:
+    """Mean and t-based CI of grouped replications, from their group means.
+
+    Parameters
+    ----------
+    values : array_like, shape (n,)
+        Per-replication values.
+    cluster : array_like of int, shape (n,)
+        Group of each replication (e.g. its task order).
+    confidence : float
+        Two-sided level, in (0, 1).
+
+    Returns
+    -------
+    Estimate
+        ``n`` the replications, ``clusters`` the groups ``K``; ``mean`` the
+        mean of the group means, ``std`` their standard deviation and ``se =
+        std / sqrt(K)``, the interval with ``t_{K-1}`` (none for ``K < 2``).
+    """
+    x = np.asarray(values, dtype=np.float64).reshape(-1)
+    g = np.asarray(cluster).reshape(-1)
+    if g.shape != x.shape:
+        raise SimulationError("cluster", g.shape, f"must have the shape of values, {x.shape}")
+    if x.size == 0:
+        return dataclasses.replace(estimate(x, confidence), clusters=0)
+    ids, inv = np.unique(g, return_inverse=True)
+    means = np.bincount(inv, weights=x) / np.bincount(inv)
+    e = estimate(means, confidence)
+    note = e.note.replace("replication", "order") if e.note else ""
+    return dataclasses.replace(e, n=int(x.size), clusters=int(ids.size), note=note)
 
 
 def paired_difference(a: Any, b: Any, confidence: float = 0.95) -> Estimate:

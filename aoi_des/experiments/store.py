@@ -27,6 +27,11 @@ Tables
     ``attempted``, ``successful``, ``delivered``, ``engine`` and
     ``log_weight`` (the replication's log likelihood ratio under importance
     sampling, 0 for naive sampling). Schema version 2 added ``log_weight``.
+``orders``
+    One row per (point, policy, order) of a randomized policy: ``record``
+    (JSON of its :class:`~aoi_des.engines.records.OrderInfo`: the task
+    order, its exact and approximate expectations, all-success totals).
+    Schema version 3 added the table.
 ``runs``
     One row per execution: start and end times [UTC ISO 8601], status
     (``running``, ``complete``, ``partial``, ``interrupted``, ``error``),
@@ -53,11 +58,12 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from aoi_des.engines.records import OrderInfo
 from aoi_des.errors import StoreError
 from aoi_des.experiments.versions import code_versions
 
 FORMAT = "aoi-des-campaign-store"
-SCHEMA_VERSION = "2"
+SCHEMA_VERSION = "3"
 SQLITE_HEADER = b"SQLite format 3\x00"
 
 _SCHEMA = """
@@ -98,6 +104,13 @@ CREATE TABLE replications (
     engine TEXT,
     log_weight REAL NOT NULL DEFAULT 0,
     PRIMARY KEY (point, policy, replication)
+) WITHOUT ROWID;
+CREATE TABLE orders (
+    point INTEGER NOT NULL,
+    policy TEXT NOT NULL,
+    "order" INTEGER NOT NULL,
+    record TEXT NOT NULL,
+    PRIMARY KEY (point, policy, "order")
 ) WITHOUT ROWID;
 CREATE TABLE runs (
     run INTEGER PRIMARY KEY AUTOINCREMENT,
@@ -290,13 +303,25 @@ class CampaignStore:
         rows = list(zip([point] * len(rep), [policy] * len(rep), rep.tolist(), tot.tolist(),
                         task_txt, peak_txt, att.tolist(), suc.tolist(), dlv.tolist(),
                         [engine] * len(rep), lw.tolist(), strict=True))
+        orders = [(point, policy, o.order, _dumps(o.record()))
+                  for o in (getattr(result, "orders", None) or ())]
         with self._tx():
+            self.con.executemany(
+                'INSERT OR IGNORE INTO orders (point, policy, "order", record) '
+                "VALUES (?, ?, ?, ?)", orders)
             before = self.con.total_changes
             self.con.executemany(
                 "INSERT OR IGNORE INTO replications (point, policy, replication, total_aoi, "
                 "task_aoi, peak_aoi, attempted, successful, delivered, engine, log_weight) "
                 "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)", rows)
             return self.con.total_changes - before
+
+    def orders(self, point: int, policy: str) -> dict[int, OrderInfo]:
+        """The stored orders of a randomized policy at a point, by index."""
+        rows = self.con.execute(
+            'SELECT "order", record FROM orders WHERE point = ? AND policy = ? ORDER BY "order"',
+            (point, policy)).fetchall()
+        return {int(k): OrderInfo.from_record(json.loads(r)) for k, r in rows}
 
     def replication_indices(self, point: int, policy: str) -> np.ndarray:
         rows = self.con.execute(

@@ -12,9 +12,12 @@ Three policies produce a :class:`~aoi_des.planning.schedule.Plan`
     At each decision, the task with the largest ``G_avg`` (eq. (13)) from
     the UAV's actual position and the tasks' actual ages (the paper's
     greedy baseline).
-``random``
-    A uniformly random task each cycle, from a seeded generator (the
-    paper's random baseline).
+``random``, ``random-round``
+    The paper's random baseline in its two readings -- a uniformly random
+    task each cycle, or a uniformly random permutation of the tasks each
+    round -- one order drawn from the stream of ``(seed, order)``
+    (:mod:`aoi_des.planning.randomized`). A randomized policy is a
+    distribution over orders: the experiment layer simulates a pool of them.
 
 Whatever the policy, the task order is **materialized** along the
 continuous trajectory (:func:`materialize`): each cycle starts where and when
@@ -41,6 +44,8 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from numbers import Integral
+from typing import Any
 
 import numpy as np
 
@@ -50,10 +55,11 @@ from aoi_des.errors import NO_VALUE, ArgumentError, InfeasibleError, choice_erro
 from aoi_des.planning.cycle import check_cycle_method, optimize_cycle
 from aoi_des.planning.dp import check_dp_model, dp_model, dp_schedule
 from aoi_des.planning.expected import expected_total_aoi
+from aoi_des.planning.randomized import RANDOMIZED, OrderCache, order_generator, sample_order
 from aoi_des.planning.schedule import Cycle, Plan
 from aoi_des.planning.transmission import TransmissionCache
 
-POLICIES = ("dp", "greedy", "random")
+POLICIES = ("dp", "greedy", *RANDOMIZED)
 """Scheduling policies of :func:`plan` (besides ``"sequence"``, a given order)."""
 
 #: Largest N :func:`exhaustive_search` accepts (the orders grow like N^cycles).
@@ -176,26 +182,28 @@ def _greedy(p: _Planner) -> list[Cycle]:
         pos, t = best.end_position_m, best.delivery_slot
 
 
-def _random(p: _Planner, seed: int) -> list[Cycle]:
-    rng = np.random.default_rng(seed)
+def _randomized(p: _Planner, policy: str, seed: int, order: int,
+                cache: OrderCache) -> list[Cycle]:
+    cache.bind(p.scenario, p.cycle_method or p.scenario.planner.cycle_method, p.reward)
     state, pos, t = p.start()
     out: list[Cycle] = []
-    while True:
-        n = int(rng.integers(p.scenario.n_tasks))
-        c = p.cycle(n, pos, t, state)
-        if c is None:
-            # The drawn task no longer fits; the plan ends when none does.
-            others = [p.cycle(m, pos, t, state) for m in range(p.scenario.n_tasks) if m != n]
-            if not any(f is not None for f in others):
-                return out
-            continue
+
+    def candidate(prefix: tuple[int, ...], task: int) -> Cycle | None:
+        return cache.get((*prefix, task), lambda: p.cycle(task, pos, t, state))
+
+    def accept(c: Cycle) -> None:
+        nonlocal pos, t
         out.append(c)
         state.update(c)
         pos, t = c.end_position_m, c.delivery_slot
 
+    sample_order(policy, order_generator(seed, order), p.scenario.n_tasks, candidate, accept)
+    return out
+
 
 def _check_options(scenario: Scenario, policy: str, reward: str, cycle_method: str | None,
-                   dp_model_kind: str | None, sequence: Sequence[int] | None) -> None:
+                   dp_model_kind: str | None, sequence: Sequence[int] | None,
+                   seed: Any = None, order: Any = None) -> None:
     if policy not in (*POLICIES, "sequence"):
         raise choice_error(ArgumentError, "policy", policy, POLICIES, "policy")
     if reward not in DP_REWARDS:
@@ -203,6 +211,10 @@ def _check_options(scenario: Scenario, policy: str, reward: str, cycle_method: s
     check_cycle_method(cycle_method or scenario.planner.cycle_method)
     if dp_model_kind is not None:
         check_dp_model(dp_model_kind, "dp_model_kind")
+    for name, value in (("seed", seed), ("order", order)):
+        if value is not None and (isinstance(value, bool) or not isinstance(value, Integral)
+                                  or value < 0):
+            raise ArgumentError(name, value, "must be an integer >= 0")
     if policy == "sequence" and sequence is None:
         raise ArgumentError("sequence", NO_VALUE,
                             "policy 'sequence' needs a sequence of task indices")
@@ -222,17 +234,18 @@ def plan(
     scenario: Scenario, policy: str = "dp", seed: int | None = None, *,
     cycle_method: str | None = None, dp_reward: str | None = None,
     sequence: Sequence[int] | None = None, dp_model_kind: str | None = None,
-    cache: TransmissionCache | None = None,
+    cache: TransmissionCache | None = None, order: int | None = None,
+    order_cache: OrderCache | None = None,
 ) -> Plan:
     """Plan the update cycles of a scenario.
 
     Parameters
     ----------
     scenario : Scenario
-    policy : {"dp", "greedy", "random", "sequence"}
+    policy : {"dp", "greedy", "random", "random-round", "sequence"}
         Scheduling policy (``"sequence"`` materializes the given ``sequence``).
     seed : int, optional
-        Seed of the ``random`` policy (default 0).
+        Root seed of a randomized policy's orders (default 0).
     cycle_method : {"paper", "threshold", "brute-force"}, optional
         One-cycle optimizer; default ``scenario.planner.cycle_method``.
     dp_reward : {"exact", "approx"}, optional
@@ -246,6 +259,13 @@ def plan(
         Transmission flights of the scenario; a fresh cache per call when
         not given. Pass one cache to the calls that plan one scenario with
         several policies to compute each flight once.
+    order : int, optional
+        Which order of a randomized policy (default 0): order ``k`` of
+        ``seed`` is the ``k``-th order of ``simulate(..., seed=seed)``'s pool.
+    order_cache : OrderCache, optional
+        Cycles by task prefix, shared by the orders of one scenario
+        (:class:`~aoi_des.planning.randomized.OrderCache`; its transmission
+        cache replaces ``cache``).
 
     Returns
     -------
@@ -260,7 +280,7 @@ def plan(
         task index of ``sequence`` out of range.
     """
     reward = dp_reward or scenario.planner.dp_reward
-    _check_options(scenario, policy, reward, cycle_method, dp_model_kind, sequence)
+    _check_options(scenario, policy, reward, cycle_method, dp_model_kind, sequence, seed, order)
     p = _Planner(scenario, cycle_method, reward,
                  cache if cache is not None else TransmissionCache())
     t0 = time.perf_counter()
@@ -275,9 +295,12 @@ def plan(
         assumed = assumed_all[: len(cycles)] if not dropped else _align(seq, assumed_all, cycles)
     elif policy == "greedy":
         cycles = _greedy(p)
-    elif policy == "random":
+    elif policy in RANDOMIZED:
         seed = 0 if seed is None else int(seed)
-        cycles = _random(p, seed)
+        order = 0 if order is None else int(order)
+        oc = order_cache if order_cache is not None else OrderCache(transmission=p.cache)
+        p.cache = oc.transmission
+        cycles = _randomized(p, policy, seed, order, oc)
     else:
         assert sequence is not None  # checked by _check_options
         cycles, dropped = materialize(scenario, list(sequence), cycle_method=cycle_method,
@@ -285,7 +308,9 @@ def plan(
     if policy != "dp":
         assumed = [c.delivery_slot for c in cycles]
     return Plan(scenario=scenario, policy=policy, cycles=tuple(cycles),
-                assumed_delivery_slots=tuple(assumed), seed=seed if policy == "random" else None,
+                assumed_delivery_slots=tuple(assumed),
+                seed=seed if policy in RANDOMIZED else None,
+                order=order if policy in RANDOMIZED else None,
                 reason=_empty_reason(scenario, cycles, dropped),
                 planning_time_s=time.perf_counter() - t0, dropped_cycles=dropped)
 

@@ -172,7 +172,8 @@ class Plan:
     scenario : Scenario
         The scenario it was planned for.
     policy : str
-        ``"dp"``, ``"greedy"``, ``"random"`` or ``"sequence"`` (a given order).
+        ``"dp"``, ``"greedy"``, ``"random"``, ``"random-round"`` or ``"sequence"``
+        (a given order).
     cycles : tuple of Cycle
         Materialized cycles: each starts where and when the previous ended,
         timings recomputed; all delivered by T.
@@ -182,7 +183,10 @@ class Plan:
         position), one per materialized cycle; equal to the real ones for
         policies that plan on the real trajectory.
     seed : int or None
-        Seed of the ``random`` policy.
+        Root seed of a randomized policy's orders.
+    order : int or None
+        Which order of ``seed`` a randomized policy's plan is
+        (:mod:`aoi_des.planning.randomized`).
     reason : str
         Why the plan is empty or shorter than asked, if it is.
     planning_time_s : float
@@ -197,6 +201,7 @@ class Plan:
     reason: str = ""
     planning_time_s: float = 0.0
     dropped_cycles: int = 0
+    order: int | None = None
 
     def __len__(self) -> int:
         return len(self.cycles)

@@ -187,7 +187,7 @@ def test_library_errors_are_one_line_exit_2(capsys: pytest.CaptureFixture[str],
      "aoi-des: error: --min-replications 1: must be >= 2", "min_replications"),
     (["simulate", "--confidence", "1.5"], "aoi-des: error: --confidence 1.5: ", "confidence ="),
     (["simulate", "--policy", "dpp"], "aoi-des: error: --policy 'dpp': unknown policy (choose "
-     "from dp, greedy, random, all); did you mean 'dp'?", "plans"),
+     "from dp, greedy, random, random-round, all); did you mean 'dp'?", "plans"),
     (["plan", "--policy", "greedy,dpp"], "aoi-des: error: --policy 'dpp': unknown policy",
      "plans"),
     (["simulate", "--engine", "vectorized", "--link", "los-nlos"],
@@ -399,7 +399,7 @@ def test_plan_all_json_structure(capsys: pytest.CaptureFixture[str]) -> None:
     assert rc == 0, err
     doc = json.loads(out)
     assert doc["scenario"] == "paper" and doc["horizon_slots"] == T
-    assert set(doc["policies"]) == {"dp", "greedy", "random"}
+    assert set(doc["policies"]) == {"dp", "greedy", "random", "random-round"}
     sc = load_scenario("paper", {"timing.horizon_slots": T})
     values = {}
     for name, rec in doc["policies"].items():
@@ -470,7 +470,7 @@ def test_plan_table_names_the_tasks(capsys: pytest.CaptureFixture[str]) -> None:
 
 def test_plan_unknown_policy(capsys: pytest.CaptureFixture[str]) -> None:
     line = assert_one_line_error(*run(capsys, "plan", "--policy", "best"))
-    assert "--policy 'best'" in line and "dp, greedy, random, all" in line
+    assert "--policy 'best'" in line and "dp, greedy, random, random-round, all" in line
     line = assert_one_line_error(*run(capsys, "plan", "--cycle-method", "simplex"))
     assert "--cycle-method" in line
 
@@ -577,7 +577,7 @@ def test_python_m_aoi_des_is_the_command() -> None:
                        timeout=120)
     assert r.returncode == 2 and r.stdout == ""
     assert r.stderr.splitlines() == ["aoi-des: error: --policy 'dpp': unknown policy (choose "
-                                     "from dp, greedy, random, all); did you mean 'dp'?"]
+                                     "from dp, greedy, random, random-round, all); did you mean 'dp'?"]
     r = subprocess.run(_module_cmd("simulate", "--jobs", "x"), capture_output=True, text=True,
                        timeout=60)
     assert r.returncode == 2

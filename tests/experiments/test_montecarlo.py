@@ -275,25 +275,38 @@ def test_result_tables_json_and_files(small_plans, tmp_path) -> None:
     sc = plan.scenario
     res = simulate(sc, "all", replications=500, seed=4, n_jobs=1, plans={"dp": plan},
                    estimator="naive")
-    assert list(res.plan) == ["dp", "greedy", "random"]
-    assert res.plan["random"].seed == 4
+    assert list(res.plan) == ["dp", "greedy", "random", "random-round"]
+    assert (res.plan["random"].seed, res.plan["random"].order) == (4, 0)
     assert list(res.replications.columns) == [
         "policy", "replication", "total_aoi", "task_aoi_near", "task_aoi_far",
-        "peak_aoi_near", "peak_aoi_far", "attempted", "successful", "delivered", "log_weight"]
+        "peak_aoi_near", "peak_aoi_far", "attempted", "successful", "delivered", "log_weight",
+        "order"]
     assert (res.replications.log_weight == 0).all()
-    assert len(res.replications) == 1500
+    assert len(res.replications) == 2000
+    # Randomized policies run order r // 50; the others have no order.
+    rnd = res.replications[res.replications.policy == "random"]
+    assert (rnd.order == rnd.replication // 50).all()
+    assert res.replications[res.replications.policy == "dp"].order.isna().all()
+    assert len(res.orders["random"]) == 10 and "dp" not in res.orders
     assert (res.replications.total_aoi
             == res.replications.task_aoi_near + res.replications.task_aoi_far).all()
     assert list(res.summary.columns) == [
         "policy", "replications", "mean", "std", "se", "ci_low", "ci_high", "half_width",
         "relative_half_width", "confidence", "estimator", "events", "effective_sample_size",
-        "reliable", "note", "target_met", "expected_exact", "expected_approx",
-        "dev_exact_se", "dev_approx_se"]
+        "reliable", "note", "orders", "target_met", "expected_exact", "expected_approx",
+        "expected_exact_se", "expected_approx_se", "dev_exact_se", "dev_approx_se"]
     assert list(res.paired.columns) == ["policy_a", "policy_b", "diff_n", "diff_mean",
                                         "diff_std", "diff_se", "diff_ci_low", "diff_ci_high",
-                                        "confidence", "estimator"]
+                                        "confidence", "estimator", "diff_orders"]
     assert res.paired[["policy_a", "policy_b"]].values.tolist() == [
-        ["dp", "greedy"], ["dp", "random"], ["greedy", "random"]]
+        ["dp", "greedy"], ["dp", "random"], ["dp", "random-round"], ["greedy", "random"],
+        ["greedy", "random-round"], ["random", "random-round"]]
+    by = res.summary.set_index("policy")
+    assert by.loc["random", "orders"] == 10 and pd.isna(by.loc["dp", "orders"])
+    exact = [o.exact for o in res.orders["random"]]
+    assert by.loc["random", "expected_exact"] == pytest.approx(np.mean(exact))
+    assert by.loc["random", "expected_exact_se"] == pytest.approx(
+        np.std(exact, ddof=1) / np.sqrt(10))
     reps = res.replications.set_index(["policy", "replication"]).total_aoi
     diff = estimate(reps["dp"].to_numpy() - reps["greedy"].to_numpy())
     assert res.paired.diff_mean.iloc[0] == diff.mean

@@ -22,8 +22,9 @@ from aoi_des.engines.chunk import payload, simulate_chunk
 from aoi_des.experiments import replications as rp
 from aoi_des.experiments.backends import open_backend
 from aoi_des.experiments.campaign import campaign_from_dict
-from aoi_des.experiments.estimators import SampleEstimator
+from aoi_des.experiments.estimators import Draws, SampleEstimator
 from aoi_des.experiments.reports import campaign_paired, campaign_summary, replications_frame
+from aoi_des.experiments.results import PolicyDraws
 from aoi_des.experiments.runner import run_campaign
 from aoi_des.experiments.stats import Replications
 
@@ -31,15 +32,18 @@ OVERRIDES = {"timing.horizon_slots": 3000, "sensing.p_th": 0.9}
 POLICIES = ["greedy", "random"]
 SEED = 5
 STAT_COLUMNS = ["replications", "mean", "std", "se", "ci_low", "ci_high", "half_width",
-                "relative_half_width", "confidence", "target_met", "expected_exact",
-                "expected_approx", "dev_exact_se", "dev_approx_se"]
+                "relative_half_width", "confidence", "orders", "target_met", "expected_exact",
+                "expected_approx", "expected_exact_se", "expected_approx_se", "dev_exact_se",
+                "dev_approx_se"]
 PAIRED_COLUMNS = ["policy_a", "policy_b", "diff_n", "diff_mean", "diff_std", "diff_se",
-                  "diff_ci_low", "diff_ci_high", "confidence"]
+                  "diff_ci_low", "diff_ci_high", "confidence", "diff_orders"]
 
 
-def one_point(replications: dict[str, Any], tmp_path: Path, jobs: int = 2) -> Path:
+def one_point(replications: dict[str, Any], tmp_path: Path, jobs: int = 2,
+              per_order: int = 50) -> Path:
     c = campaign_from_dict({
         "name": "one_point", "scenario": "paper", "policies": POLICIES, "seed": SEED,
+        "replications_per_order": per_order,
         "overrides": {"timing.horizon_slots": OVERRIDES["timing.horizon_slots"]},
         "grid": {"sensing.p_th": [OVERRIDES["sensing.p_th"]]},
         "replications": replications})
@@ -56,7 +60,7 @@ def assert_same(res: aoi_des.SimulationResult, store: Path) -> None:
     camp = camp.sort_values(["policy", "replication"], ignore_index=True)
     sim = sim.sort_values(["policy", "replication"], ignore_index=True)
     assert list(camp.columns) == list(sim.columns)
-    np.testing.assert_array_equal(camp.to_numpy(), sim.to_numpy())
+    pd.testing.assert_frame_equal(camp, sim, check_dtype=False, check_exact=True)
     # Summaries: identical floats, not approximately equal ones.
     cs = campaign_summary(store).set_index("policy")[STAT_COLUMNS]
     ss = res.summary.set_index("policy")[STAT_COLUMNS]
@@ -74,20 +78,30 @@ def test_simulate_is_a_one_point_campaign_fixed_count(tmp_path: Path) -> None:
 
 def test_simulate_is_a_one_point_campaign_precision_target(tmp_path: Path) -> None:
     sc = aoi_des.load_scenario("paper", OVERRIDES)
-    rule = {"relative_half_width": 0.0005, "min": 50, "max": 5000, "batch": 50}
-    res = aoi_des.simulate(sc, POLICIES, seed=SEED, n_jobs=2, target_rel_halfwidth=0.0005,
-                           min_replications=50, max_replications=5000, batch=50)
-    assert_same(res, one_point(rule, tmp_path, jobs=1))
+    # The random policy's precision comes from its orders (10 replications each).
+    rule = {"relative_half_width": 0.01, "min": 50, "max": 5000, "batch": 50}
+    res = aoi_des.simulate(sc, POLICIES, seed=SEED, n_jobs=2, target_rel_halfwidth=0.01,
+                           min_replications=50, max_replications=5000, batch=50,
+                           replications_per_order=10)
+    assert_same(res, one_point(rule, tmp_path, jobs=1, per_order=10))
     n = int(res.summary.replications.iloc[0])
     assert 50 < n < 5000 and res.summary.target_met.all()  # stopped by the rule, not a bound
     # The stopping point is the first checkpoint whose prefix meets the target.
-    r = Replications(None, 0.0005, 50, 5000, 50)
-    rows = [res.replications[res.replications.policy == p] for p in POLICIES]
-    samples = [(x.total_aoi.to_numpy(), x.log_weight.to_numpy()) for x in rows]
-    sampling = [res.metadata["plans"][p]["sampling"] for p in POLICIES]
-    est = [SampleEstimator(s["estimator"], s["all_success_total"]) for s in sampling]
-    pairs = list(zip(est, samples, strict=True))
-    assert r.replay(n, lambda c: [e(x[:c], w[:c]) for e, (x, w) in pairs]) == (True, True, n)
+    r = Replications(None, 0.01, 50, 5000, 50)
+    draws = {p: PolicyDraws(SampleEstimator(s["estimator"], s["all_success_total"]),
+                            x.total_aoi.to_numpy(), x.log_weight.to_numpy(),
+                            per_order=s.get("replications_per_order"),
+                            orders={o.order: o for o in res.orders.get(p, ())})
+             for p in POLICIES
+             for x, s in [(res.replications[res.replications.policy == p],
+                           res.metadata["plans"][p]["sampling"])]}
+
+    def at(c: int) -> list[Any]:
+        return [PolicyDraws(d.estimator, d.total[:c], d.log_weight[:c], per_order=d.per_order,
+                            orders=d.orders).estimate() for d in draws.values()]
+
+    assert r.replay(n, at) == (True, True, n)
+    assert at(n)[1].clusters == -(-n // 10)
 
 
 class _Sink:
@@ -104,12 +118,12 @@ class _Sink:
     def totals(self, job: rp.Job, stop: int) -> np.ndarray:
         return self.samples(job, stop)[0]
 
-    def samples(self, job: rp.Job, stop: int) -> tuple[np.ndarray, np.ndarray]:
+    def samples(self, job: rp.Job, stop: int) -> Draws:
         parts = sorted(self.rows.get(job.key, []), key=lambda c: int(c.replication[0]))
         if not parts:
-            return np.zeros(0, np.int64), np.zeros(0)
-        return (np.concatenate([c.total_aoi for c in parts])[:stop],
-                np.concatenate([c.log_weight for c in parts])[:stop])
+            return Draws(np.zeros(0, np.int64), np.zeros(0))
+        return Draws(np.concatenate([c.total_aoi for c in parts])[:stop],
+                     np.concatenate([c.log_weight for c in parts])[:stop])
 
     def finish(self, jobs: Any, replications: int, target_met: bool) -> None:
         for j in jobs:
