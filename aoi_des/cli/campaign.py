@@ -53,6 +53,9 @@ def cmd_show(args: argparse.Namespace) -> int:
     print(f"  scenario {c.scenario_source}, overrides {c.overrides or '{}'}")
     print(f"  policies {', '.join(c.policies)}; link {c.link}; engine {c.engine}; "
           f"seed {c.seed}; replications {rule}")
+    tilt = "" if c.tilt is None else f", tilt {c.tilt:g} failed updates per replication"
+    print(f"  estimator {c.estimator}{tilt}; randomized policies: "
+          f"{c.replications_per_order} replications per task order")
     print(f"  {len(c.points)} points x {len(c.policies)} policies:")
     for p in c.points:
         print(f"    {p.index:>3}  {p.label()}" + ("" if p.origin == "grid" else f"  [{p.origin}]"))
@@ -92,19 +95,43 @@ def cmd_status(args: argparse.Namespace) -> int:
           f"{n.get('failed', 0)} failed, "
           f"{n['pairs'] - n.get('done', 0) - n.get('failed', 0)} missing; "
           f"{n['replications_stored']} replications stored")
-    print(f"  {'point':>5}  {'policy':<7} {'status':<8} {'stored':>7} {'needed':>7}  grid / error")
+    print(f"  {'point':>5}  {'policy':<12} {'status':<8} {'stored':>7} {'needed':>7}  "
+          "grid / error")
     for r in st["pairs"]:
         grid = ", ".join(f"{k}={v}" for k, v in r["grid"].items())
         tail = grid + (f"  ERROR: {r['error']}" if r["error"] else "")
-        print(f"  {r['point']:>5}  {r['policy']:<7} {r['status']:<8} {r['stored']:>7} "
+        print(f"  {r['point']:>5}  {r['policy']:<12} {r['status']:<8} {r['stored']:>7} "
               f"{fmt(r['needed']):>7}  {tail}")
     return 0
 
 
 SUMMARY_COLUMNS = ["policy", "status", "replications", "mean", "ci_low", "ci_high",
+                   "estimator", "orders", "reliable", "target_met",
                    "expected_exact", "expected_approx", "dev_exact_se", "dev_approx_se",
                    "diff_mean", "diff_ci_low", "diff_ci_high", "reduction_by_reference_pct",
                    "sensing_to_transmission_ratio"]
+
+
+def _notes(df: Any, rule: Any) -> list[str]:
+    """One line per unreliable interval and per point that missed its precision target.
+
+    The policies of a point stop together, when every one meets the target:
+    a missed point names its widest interval.
+    """
+    out = []
+    done = df[df["status"] == "done"]
+    for _, r in done[~done["reliable"].astype(bool)].iterrows():
+        out.append(f"WARNING: point {r['point']} {r['policy']}: {r['note']}")
+    target = rule.get("relative_half_width")
+    if target is None:
+        return out
+    for point, g in done.groupby("point", sort=True):
+        if (g["target_met"] == False).any():  # noqa: E712
+            w = g.loc[g["relative_half_width"].fillna(float("inf")).idxmax()]
+            out.append(f"point {point}: target +-{100 * target:g}% NOT met ({w['policy']} "
+                       f"reached +-{100 * w['relative_half_width']:.3g}% at the maximum of "
+                       f"{w['replications']} replications)")
+    return out
 
 
 def cmd_summary(args: argparse.Namespace) -> int:
@@ -122,9 +149,16 @@ def cmd_summary(args: argparse.Namespace) -> int:
     grid = [c for c in df.columns if "." in c]
     cols = ["point", *grid, *SUMMARY_COLUMNS]
     out = df[cols].copy()
-    print(f"total AoI [slots] per point and policy; 95% t-based CI; diff = policy - {ref} "
-          f"(paired by replication); reduction = 100 (policy - {ref}) / policy")
+    rule = campaign_status(args.store)["replications_rule"]
+    target = "" if rule.get("relative_half_width") is None else (
+        f"; target +-{100 * rule['relative_half_width']:g}%: "
+        f"{int((df['target_met'] == True).sum())} of {len(df)} met")  # noqa: E712
+    print(f"total AoI [slots] per point and policy; {100 * rule['confidence']:g}% t-based CI "
+          f"(over the order means for randomized policies: orders); diff = policy - {ref} "
+          f"(paired by replication); reduction = 100 (policy - {ref}) / policy{target}")
     print(out.to_string(index=False, float_format=lambda v: f"{v:.6g}"))
+    for line in _notes(df, rule):
+        print(line)
     errs = df[df["error"].notna()]
     for _, r in errs.iterrows():
         print(f"point {r['point']} {r['policy']}: {r['error']}")

@@ -76,11 +76,14 @@ def _diagnostic(r: Any) -> str:
 def _target(r: Any, rule: Any) -> str:
     if not rule.sequential:
         return ""
+    target = f"; target +-{100 * rule.relative_half_width:g}%"
     if r.target_met:
-        return f"; target +-{100 * rule.relative_half_width:g}% met"
-    return (f"; target +-{100 * rule.relative_half_width:g}% NOT met (reached "
-            f"+-{100 * r.relative_half_width:.3g}% at the maximum of {r.replications} "
-            "replications)")
+        return f"{target} met"
+    if r.reliable and r.relative_half_width <= rule.relative_half_width:
+        return (f"{target} reached here, NOT by every policy (they stop together, at the "
+                f"maximum of {r.replications} replications)")
+    return (f"{target} NOT met (reached +-{100 * r.relative_half_width:.3g}% at the maximum "
+            f"of {r.replications} replications)")
 
 
 def summary_text(sc: Scenario, res: SimulationResult) -> str:
