@@ -35,6 +35,16 @@ events (or an effective sample size below it) were seen, or when every
 replication gave the same value (then there is no interval at all). The
 sequential stopping rule requires a reliable interval as well as the
 precision (:class:`~aoi_des.experiments.stats.Replications`).
+
+Randomized policies
+-------------------
+The replications of a randomized policy share their task order in groups
+(:mod:`aoi_des.engines.pool`): each estimator then scores every replication
+as above (with its order's all-success total and tilt) and takes the
+interval from the order means
+(:func:`~aoi_des.experiments.stats.cluster_estimate`), flagged unreliable
+with fewer than :data:`MIN_ORDERS` orders. Paired differences with such a
+policy are clustered the same way.
 """
 
 from __future__ import annotations

@@ -8,16 +8,24 @@ Per replication (``simulate(...).replications``, ``campaign export``)
     scenario's task names), ``attempted``, ``successful``, ``delivered``,
     ``log_weight`` (the replication's log likelihood ratio under importance
     sampling, 0 under naive sampling: the rows of an importance-sampled run
-    are drawn under the tilted measure); campaign exports add ``point`` and
-    the grid columns first and ``engine`` last.
+    are drawn under the tilted measure), and ``order`` when a randomized
+    policy ran (the index of the task order the row ran, missing for the
+    other policies); campaign exports add ``point`` and the grid columns
+    first and ``engine`` last.
 Summary, one row per policy (``simulate(...).summary``, ``campaign summary``)
     ``policy``, ``replications``, ``mean``, ``std``, ``se``, ``ci_low``,
     ``ci_high``, ``half_width``, ``relative_half_width``, ``confidence``
     (of the mean total AoI [slots]; NaN bounds when there is no interval),
     ``estimator``, ``events``, ``effective_sample_size``, ``reliable``,
-    ``note`` (:mod:`aoi_des.experiments.estimators`), ``target_met``, ``expected_exact``,
-    ``expected_approx`` (analytical, under the mean link [slots]),
-    ``dev_exact_se``, ``dev_approx_se`` ((mean - expected) / se);
+    ``note`` (:mod:`aoi_des.experiments.estimators`), ``orders`` (the task
+    orders a randomized policy's interval was computed from; missing for a
+    plan), ``target_met``, ``expected_exact``, ``expected_approx``
+    (analytical, under the mean link [slots]; for a randomized policy the
+    mean over the orders run, estimated), ``expected_exact_se``,
+    ``expected_approx_se`` (the standard errors of those means over orders;
+    NaN for a plan), ``dev_exact_se``, ``dev_approx_se`` ((mean - expected)
+    / se; for a randomized policy paired by order: each order's mean
+    against its own expectation);
     campaign summaries add ``point``, the grid columns, ``status``, plan
     figures, the paired difference against a reference policy
     (``reference``, ``diff_*`` as below) and ``error``.
@@ -26,8 +34,9 @@ Per task (``task_summary``)
 Paired differences (``paired``, ``campaign paired``)
     ``policy_a``, ``policy_b``, ``diff_n``, ``diff_mean``, ``diff_std``,
     ``diff_se``, ``diff_ci_low``, ``diff_ci_high``, ``confidence``,
-    ``estimator``: the mean of ``a - b`` over the common replication
-    indices [slots].
+    ``estimator``, ``diff_orders``: the mean of ``a - b`` over the common
+    replication indices [slots], its interval from the order means when a
+    randomized policy is in the pair (``diff_orders`` of them).
 """
 
 from __future__ import annotations
