@@ -577,7 +577,8 @@ def test_python_m_aoi_des_is_the_command() -> None:
                        timeout=120)
     assert r.returncode == 2 and r.stdout == ""
     assert r.stderr.splitlines() == ["aoi-des: error: --policy 'dpp': unknown policy (choose "
-                                     "from dp, greedy, random, random-round, all); did you mean 'dp'?"]
+                                     "from dp, greedy, random, random-round, all); did you "
+                                     "mean 'dp'?"]
     r = subprocess.run(_module_cmd("simulate", "--jobs", "x"), capture_output=True, text=True,
                        timeout=60)
     assert r.returncode == 2

@@ -16,19 +16,9 @@ import json
 from pathlib import Path
 
 import pytest
-
-from aoi_des.cli.main import main
+from test_cli import run  # tests/cli is on sys.path: pytest's test folders are not packages
 
 SMALL = ("--set", "timing.horizon_slots=6000")
-
-
-def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
-    try:
-        rc = main(list(argv))
-    except SystemExit as e:
-        rc = int(e.code or 0)
-    out, err = capsys.readouterr()
-    return rc, out, err
 
 
 def test_rare_failures_warn_under_naive_sampling_and_use_importance_by_default(
