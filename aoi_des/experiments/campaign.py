@@ -365,6 +365,10 @@ def _estimator_options(doc: Mapping[str, Any], link: str) -> tuple[str, float | 
     if tilt is not None and (not is_number(tilt) or not math.isfinite(tilt) or tilt <= 0):
         raise CampaignError("tilt", tilt, "must be a positive number (the expected failed "
                             "updates per replication under importance sampling)")
+    if tilt is not None and (estimator == "naive" or link != "mean"):
+        raise CampaignError("tilt", tilt, "has no effect with the naive estimator" if
+                            estimator == "naive" else f"has no effect with link {link!r} "
+                            "(importance sampling needs the mean link)")
     return estimator, None if tilt is None else float(tilt)
 
 

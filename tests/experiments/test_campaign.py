@@ -199,6 +199,13 @@ def test_unknown_keys_are_rejected_with_the_closest_key(d: dict[str, Any], key: 
     (doc(grid={"sensing.p_th": [0.9]}, replications={}), "give 'count'"),
     (doc(grid={"sensing.p_th": [0.9]}, points=[{"sensing.p_th": 0.9}]), "duplicates point 0"),
     (doc(grid={"sensing.p_th": [0.9]}, scenario="nosuch"), "no such bundled scenario"),
+    (doc(grid={"sensing.p_th": [0.9]}, estimator="naive", tilt=2.0),
+     "tilt = 2.0: has no effect with the naive estimator"),
+    (doc(grid={"sensing.p_th": [0.9]}, link="los-nlos", tilt=2.0), "tilt = 2.0: has no effect"),
+    (doc(grid={"sensing.p_th": [0.9]}, link="los-nlos", estimator="importance"),
+     "importance sampling needs the 'mean' link"),
+    (doc(grid={"sensing.p_th": [0.9]}, replications_per_order=0),
+     "replications_per_order = 0: must be an integer >= 1"),
     ({"tasks": [{"position_m": [1.0, 2.0]}]}, "this is a scenario file"),
 ])
 def test_invalid_campaigns_are_rejected_in_one_line(d: dict[str, Any], fragment: str) -> None:
