@@ -67,6 +67,7 @@ class Sizes:
     memory_des: tuple[int, int]
     importance_naive_replications: int
     importance_replications: int
+    randomized_replications: int
     paper_horizon: int | None
     paper_tasks: int | None
     large_tasks: int
@@ -81,7 +82,8 @@ FULL = Sizes(
     vectorized_replications=100_000, des_replications=500, per_generator_replications=2000,
     parallel_work_s=20.0, busy_loop_s=1.0, engine_scaling_s=5.0,
     memory_vectorized=(10_000, 1_000_000), memory_des=(1_000, 100_000),
-    importance_naive_replications=100_000, importance_replications=10_000, paper_horizon=None,
+    importance_naive_replications=100_000, importance_replications=10_000,
+    randomized_replications=2000, paper_horizon=None,
     paper_tasks=None, large_tasks=20, large_horizon=100_000, transmission_scalar_runs=100,
     transmission_vector_runs=6, campaign_overrides=None,
 )
@@ -93,7 +95,7 @@ QUICK = Sizes(
     vectorized_replications=10_000, des_replications=50, per_generator_replications=300,
     parallel_work_s=0.3, busy_loop_s=0.1, engine_scaling_s=0.2, memory_vectorized=(1_000, 100_000),
     memory_des=(100, 1_000), importance_naive_replications=20_000, importance_replications=2_000,
-    paper_horizon=3000, paper_tasks=2, large_tasks=3,
+    randomized_replications=200, paper_horizon=3000, paper_tasks=2, large_tasks=3,
     large_horizon=3000, transmission_scalar_runs=40, transmission_vector_runs=3,
     campaign_overrides={
         "fig1_total_time": {"grid.timing.horizon_slots": [10_000], **_QUICK_REPS},

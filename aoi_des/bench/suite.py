@@ -21,6 +21,7 @@ from .machine import load_average, machine_info
 from .memory import memory_per_replication
 from .parallel import parallel_speedup
 from .planner import planner, scalar_transmission
+from .randomized import randomized_policy
 from .scenarios import large_scenario, paper_scenario
 from .simpy_engine import bare_timeouts, count_events, event_vs_slot, simpy_overhead, slot_reference
 from .sizes import FULL, QUICK, Sizes
@@ -40,8 +41,9 @@ __all__ = [
 ]
 
 #: The measurements that do not simulate the paper scenario's dp plan (importance_sampling
-#: plans its own, at p_th 0.9999).
-_WITHOUT_PLAN = ("importance_sampling", "planner", "scalar_transmission", "end_to_end")
+#: plans its own, at p_th 0.9999; randomized_policy plans random orders).
+_WITHOUT_PLAN = ("importance_sampling", "randomized_policy", "planner", "scalar_transmission",
+                 "end_to_end")
 
 _Runner = Callable[[Plan, Sizes, Path], dict[str, Any]]
 
@@ -52,6 +54,7 @@ _RUNNERS: dict[str, _Runner] = {
     "vectorized_vs_simpy": lambda plan, s, tmp: vectorized_vs_simpy(plan, s),
     "vectorized_vs_rng_floor": lambda plan, s, tmp: vectorized_vs_rng_floor(plan, s),
     "importance_sampling": lambda plan, s, tmp: importance_sampling(s),
+    "randomized_policy": lambda plan, s, tmp: randomized_policy(s),
     "parallel_speedup": parallel_speedup,
     "memory_per_replication": memory_per_replication,
     "planner": lambda plan, s, tmp: planner(s),

@@ -1,10 +1,11 @@
 """Tests of the benchmark suite (aoi_des.bench, ``aoi-des bench``).
 
 * the command: ``aoi-des bench --quick --json --out FILE`` runs once (about
-  a minute) and reports the ten measurements with numeric ratios and
+  a minute) and reports the eleven measurements with numeric ratios and
   targets; nothing is asserted about speed (the importance-sampling record's
   variance-reduction factors must exceed 1: a property of the estimator, not of
-  the machine);
+  the machine; the randomized-policy record's ratios and verdict must follow
+  from its own samples);
 * the record of a measurement: its median ratio, and the repeats that other
   processes disturbed, on fixed samples; the child processes' command line;
 * correctness of the slot-ticking reference model, which the suite times
@@ -35,12 +36,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import aoi_des
-from aoi_des.bench import importance, processes, timing
+from aoi_des.bench import importance, processes, randomized, timing
 from aoi_des.bench import suite as bench
 from aoi_des.bench.processes import child_command
 from aoi_des.cli.bench import table
 from aoi_des.cli.main import main
-from aoi_des.engines import des
+from aoi_des.engines import des, pool
 from aoi_des.engines.chunk import simulate_chunk
 from aoi_des.engines.records import ReplicationResult
 from aoi_des.engines.streams import replication_streams
@@ -63,12 +64,13 @@ def quick(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, Any], Pat
     return json.loads(buf.getvalue()), out
 
 
-def test_quick_json_reports_all_ten(quick: tuple[dict[str, Any], Path]) -> None:
+def test_quick_json_reports_all_eleven(quick: tuple[dict[str, Any], Path]) -> None:
     res, _ = quick
     names = [m["name"] for m in res["measurements"]]
     assert names == list(bench.MEASUREMENTS)
     assert names == ["simpy_overhead", "event_vs_slot", "vectorized_vs_simpy",
-                     "vectorized_vs_rng_floor", "importance_sampling", "parallel_speedup",
+                     "vectorized_vs_rng_floor", "importance_sampling", "randomized_policy",
+                     "parallel_speedup",
                      "memory_per_replication",
                      "planner", "scalar_transmission", "end_to_end"]
     for m in res["measurements"]:
@@ -143,6 +145,69 @@ def test_quick_importance_sampling_reduces_the_variance(
     for e in (naive, imp):
         assert abs(e["mean"] - exact["mean"]) <= 5 * e["se"]
     assert "variance-reduction factor" in table(res)
+
+
+def test_quick_randomized_policy_record_follows_from_its_samples(
+        quick: tuple[dict[str, Any], Path]) -> None:
+    res, _ = quick
+    m = {r["name"]: r for r in res["measurements"]}["randomized_policy"]
+    R = bench.QUICK.randomized_replications
+    K = math.ceil(R / randomized.PER_ORDER)
+    assert m["direction"] == "<=" and m["target"] == randomized.TARGET == 0.05
+    assert m["a"]["unit"] == m["b"]["unit"] == "ms/replication"
+    assert m["a"]["replications"] == m["b"]["replications"] == R
+    assert m["a"]["orders"] == K and m["b"]["orders"] == 1
+    # Every repeat planned its K orders afresh (the process caches were emptied).
+    assert m["a"]["orders_planned"] == [K] * m["repeats"]
+    assert m["deterministic"] is True
+    # The ratio: a [s/replication] / the repeat's median planning time per order.
+    per_order = m["plan_time_per_order_per_repeat_s"]
+    assert len(per_order) == m["repeats"]
+    expected = [a / 1e3 / p for a, p in zip(m["a"]["samples"], per_order, strict=True)]
+    assert m["ratio"] == pytest.approx(float(np.median(expected)))
+    assert (m["ratio_min"], m["ratio_max"]) == pytest.approx((min(expected), max(expected)))
+    a_over_b = [a / b for a, b in zip(m["a"]["samples"], m["b"]["samples"], strict=True)]
+    assert m["ratio_a_over_b"]["samples"] == pytest.approx(a_over_b)
+    assert m["ratio_a_over_b"]["median"] == pytest.approx(float(np.median(a_over_b)))
+    assert m["met"] is (m["ratio"] <= 0.05)
+    # Planning and the order cache: K orders per repeat, each computed at least one cycle.
+    pt = m["plan_time_per_order_s"]
+    assert pt["n"] == K * m["repeats"] and 0.0 < pt["min"] <= pt["median"] <= pt["max"]
+    assert 0.0 < m["b"]["plan_time_s"]["median"]
+    oc, cyc = m["order_cache"], m["cycles_per_order"]
+    assert oc["misses_per_order"] == pytest.approx(float(np.median(oc["misses"])) / K)
+    assert oc["hits_per_order"] == pytest.approx(float(np.median(oc["hits"])) / K)
+    assert cyc["min"] >= 1 and oc["misses_per_order"] >= 1
+    # Each cycle taken was looked up in the cache (computed or served).
+    assert oc["misses_per_order"] + oc["hits_per_order"] >= cyc["median"]
+    for share in m["a"]["planning_share"]["samples"]:
+        assert 0.0 < share < 1.0
+    # The intervals: a's from the K order means, b's from one order's outcomes.
+    ia, ib = m["interval_a"], m["interval_b"]
+    assert ia["orders"] == K and ib["orders"] is None
+    assert K < 10 and ia["reliable"] is False  # flagged: fewer than 10 orders
+    for iv in (ia, ib):
+        for key in ("mean", "std", "half_width", "relative_half_width", "ci_low", "ci_high"):
+            assert isinstance(iv[key], float) and math.isfinite(iv[key]), key
+        assert iv["ci_low"] < iv["mean"] < iv["ci_high"]
+        assert iv["relative_half_width"] == pytest.approx(iv["half_width"] / abs(iv["mean"]))
+    assert m["b_interval_holds_a_mean"] is (ib["ci_low"] <= ia["mean"] <= ib["ci_high"])
+    assert "served by the OrderCache" in table(res)
+
+
+def test_clear_process_caches_makes_the_pool_plan_again() -> None:
+    sc = scenario_with_horizon(3000)
+    p = pool.OrderPool(sc, "random", 0, 10)
+    first = p.plan(0)
+    assert pool._PLANS and pool._CACHES
+    oc = next(iter(pool._CACHES.values()))
+    assert p.plan(0) is first and oc.misses > 0
+    randomized.clear_process_caches()
+    assert not pool._PLANS and not pool._CACHES
+    again = p.plan(0)
+    assert again is not first and again.cycles and next(iter(pool._CACHES.values())) is not oc
+    assert [c.task for c in again.cycles] == [c.task for c in first.cycles]
+    randomized.clear_process_caches()
 
 
 @pytest.mark.parametrize("p_th", [0.5, 0.999])
