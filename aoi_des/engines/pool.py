@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections import OrderedDict
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from aoi_des.config.scenario import Scenario
@@ -71,6 +71,11 @@ class OrderPool:
         One-cycle optimizer (None: the scenario's).
     engine, link : str
         The engine and link model the orders' payloads are made for.
+    planned : tuple of (int, payload, OrderInfo)
+        Orders planned beforehand (by a campaign's planning workers, or read
+        from its store), shipped with the pool so that the workers running
+        their chunks do not plan them again; the others are planned where
+        they are needed. Not part of the pool's identity.
     """
 
     scenario: Scenario
@@ -80,6 +85,8 @@ class OrderPool:
     cycle_method: str | None = None
     engine: str = "vectorized"
     link: str = "mean"
+    planned: tuple[tuple[int, Plan | CompiledPlan, OrderInfo], ...] = field(
+        default=(), compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.policy not in RANDOMIZED:
@@ -94,8 +101,13 @@ class OrderPool:
         return int(replication) // self.per_order
 
     def plan(self, k: int) -> Plan:
-        """The plan of order ``k`` (planned once per process)."""
-        return _planned(self, k)[0]
+        """The plan of order ``k`` (planned once per process; again when only its
+        payload was shipped)."""
+        p = _planned(self, k)[0]
+        if p is None:
+            p = _planned(dataclasses.replace(self, planned=()), k)[0]
+        assert p is not None  # planned here
+        return p
 
     def info(self, k: int) -> OrderInfo:
         """The figures of order ``k`` (:class:`~aoi_des.engines.records.OrderInfo`)."""
@@ -124,12 +136,19 @@ class OrderPool:
         return OrderPool(self.scenario, self.policy, self.seed, self.per_order,
                          self.cycle_method, engine, link)
 
+    def with_planned(self, orders: dict[int, tuple[Plan | CompiledPlan, OrderInfo]]
+                     ) -> OrderPool:
+        """The same pool carrying orders planned elsewhere (payloads for its engine and link)."""
+        return dataclasses.replace(self, planned=tuple(
+            (int(k), w, info) for k, (w, info) in sorted(orders.items())))
+
 
 Work = Plan | CompiledPlan | OrderPool | ClosedLoopWork
 """A chunk payload: one plan (:func:`~aoi_des.engines.chunk.payload`), an order pool, or a
 closed-loop policy (:class:`~aoi_des.engines.closed_loop.ClosedLoopWork`)."""
 
-_PLANS: OrderedDict[tuple[Any, ...], tuple[Plan, Plan | CompiledPlan, OrderInfo]] = OrderedDict()
+_PLANS: OrderedDict[tuple[Any, ...], tuple[Plan | None, Plan | CompiledPlan, OrderInfo]] = \
+    OrderedDict()
 _CACHES: OrderedDict[tuple[Any, ...], OrderCache] = OrderedDict()
 
 
@@ -145,12 +164,16 @@ def _order_cache(pool: OrderPool) -> OrderCache:
 
 
 def _planned(pool: OrderPool, k: int, given: Plan | None = None
-             ) -> tuple[Plan, Plan | CompiledPlan, OrderInfo]:
+             ) -> tuple[Plan | None, Plan | CompiledPlan, OrderInfo]:
     key = (pool.scenario, pool.policy, pool.seed, pool.cycle_method, pool.engine, pool.link, k)
     hit = _PLANS.get(key)
     if hit is not None:
         _PLANS.move_to_end(key)
         return hit
+    if given is None:
+        for j, w, i in pool.planned:
+            if j == k:  # planned beforehand: the payload is all a chunk needs
+                return None, w, i
     p = given if given is not None else make_plan(
         pool.scenario, pool.policy, seed=pool.seed, order=k, cycle_method=pool.cycle_method,
         order_cache=_order_cache(pool))

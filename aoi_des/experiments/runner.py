@@ -33,7 +33,9 @@ import numpy as np
 from aoi_des.config.scenario import Scenario
 from aoi_des.engines.chunk import ChunkResult, payload, resolve_engine
 from aoi_des.engines.closed_loop import ClosedLoopWork
+from aoi_des.engines.codec import decode_payload, encode_payload
 from aoi_des.engines.pool import OrderPool, Work
+from aoi_des.errors import SimulationError
 from aoi_des.experiments.backends import Backend, open_backend
 from aoi_des.experiments.campaign import Campaign, load_campaign
 from aoi_des.experiments.closed_loop import CLOSED_LOOP, closed_loop_works
@@ -71,28 +73,79 @@ def plan_summary(p: Plan) -> dict[str, Any]:
     }
 
 
-def _closed_loop_task(key: tuple[int, str], scenario: Scenario, policy: str
-                      ) -> tuple[tuple[int, str], ClosedLoopWork, dict[str, Any], None]:
-    """A closed-loop policy's payload (designs built once per worker process and scenario)."""
-    work = closed_loop_works(scenario, [policy])[policy]
-    return key, work, {"n_cycles": None, "closed_loop": True,
-                       "design_time_s": work.design_time_s, "expected_exact": None,
-                       "expected_approx": None, "seed": None}, None
+PointPlans = list[tuple[str, Work | None, dict[str, Any] | None, str | None]]
+"""Per policy of a point: (policy, payload or pool, stored summary, error)."""
 
 
-def _plan_task(key: tuple[int, str], scenario: Scenario, policy: str, seed: int
-               ) -> tuple[tuple[int, str], Plan | ClosedLoopWork | None, dict[str, Any] | None,
-                          str | None]:
-    try:
-        if policy in CLOSED_LOOP:
-            return _closed_loop_task(key, scenario, policy)
+def _plan_point(point: int, scenario: Scenario, policies: Sequence[str], seed: int,
+                engine: str, link: str, per_order: int, n_orders: int
+                ) -> tuple[int, PointPlans]:
+    """Plan every policy of one point on a worker: what its chunks will run.
+
+    A deterministic policy gives its payload (:func:`~aoi_des.engines.chunk.payload`),
+    a randomized one its pool with orders ``0..n_orders-1`` planned (they share
+    the pool's cache of common prefixes), a closed-loop policy its designs.
+    The summaries hold the expectations (for a pool: of order 0, as a plan
+    of the policy) the store keeps in the ``plans`` table.
+    """
+    out: PointPlans = []
+    for policy in policies:
+        try:
+            out.append((policy, *_plan_policy(scenario, policy, seed, engine, link,
+                                              per_order, n_orders), None))
+        except Exception as e:  # one bad point never stops the others
+            out.append((policy, None, None, error_text(e)))
+    return point, out
+
+
+def _plan_policy(scenario: Scenario, policy: str, seed: int, engine: str, link: str,
+                 per_order: int, n_orders: int) -> tuple[Work, dict[str, Any]]:
+    work: Work
+    if policy in CLOSED_LOOP:
+        cl = closed_loop_works(scenario, [policy])[policy]
+        return cl, {"n_cycles": None, "closed_loop": True,
+                    "design_time_s": cl.design_time_s, "expected_exact": None,
+                    "expected_approx": None, "seed": None}
+    if policy in RANDOMIZED:
+        pool = OrderPool(scenario, policy, seed, per_order, None, engine, link)
+        p = pool.plan(0)
+        orders = {k: (pool.work(k), pool.info(k)) for k in range(max(1, n_orders))}
+        work = pool.with_planned(orders)
+    else:
         p = plan(scenario, policy, seed=seed)
-        s = plan_summary(p)
-        s["expected_exact"] = float(expected_total_aoi(p, "exact"))
-        s["expected_approx"] = float(expected_total_aoi(p, "approx"))
-        return key, p, s, None
-    except Exception as e:  # one bad point never stops the others
-        return key, None, None, error_text(e)
+        work = payload(p, engine, link)
+    s = plan_summary(p)
+    s["expected_exact"] = float(expected_total_aoi(p, "exact"))
+    s["expected_approx"] = float(expected_total_aoi(p, "approx"))
+    return work, s
+
+
+def _encoded(work: Work) -> dict[int, bytes]:
+    """The store's payloads of a planned (point, policy) (none for a closed-loop policy)."""
+    if isinstance(work, OrderPool):
+        return {k: encode_payload(w, info) for k, w, info in work.planned}
+    if isinstance(work, ClosedLoopWork):
+        return {}
+    return {-1: encode_payload(work)}
+
+
+def _decoded(campaign: Campaign, scenario: Scenario, policy: str, blobs: dict[int, bytes],
+             engine: str) -> Work | None:
+    """The payload or pool of stored payloads; None when they cannot serve (plan again)."""
+    try:
+        if policy in RANDOMIZED:
+            orders = {k: decode_payload(b, scenario) for k, b in blobs.items() if k >= 0}
+            if not orders or any(info is None for _, info in orders.values()):
+                return None
+            pool = OrderPool(scenario, policy, campaign.seed, campaign.replications_per_order,
+                             None, engine, campaign.link)
+            return pool.with_planned({k: (w, info) for k, (w, info) in orders.items()
+                                      if info is not None})
+        if -1 not in blobs:
+            return None
+        return decode_payload(blobs[-1], scenario)[0]
+    except SimulationError:  # a store continued with --force by another code version
+        return None
 
 
 # ---------------------------------------------------------------------------
@@ -372,40 +425,64 @@ def _scenarios(campaign: Campaign, store: CampaignStore, todo: list[int]
     return out
 
 
-def _plan_all(campaign: Campaign, store: CampaignStore, be: Backend, keys: list[tuple[int, str]],
-              scenarios: dict[int, Scenario], show: bool
-              ) -> tuple[dict[tuple[int, str], Plan | ClosedLoopWork],
-                         dict[tuple[int, str], dict[str, Any]]]:
-    """Plan every pending (point, policy) on the backend; failures are recorded.
+def _orders_to_plan(campaign: Campaign) -> int:
+    """Orders of a randomized policy planned with its point: those of the first checkpoint."""
+    first = campaign.replications.first_checkpoint()
+    return max(1, -(-first // campaign.replications_per_order))
 
-    Returns the plans and their stored summaries.
+
+def _plan_all(campaign: Campaign, store: CampaignStore, be: Backend,
+              keys: list[tuple[int, str]], scenarios: dict[int, Scenario], engine: str,
+              show: bool
+              ) -> tuple[dict[tuple[int, str], Work], dict[tuple[int, str], dict[str, Any]]]:
+    """The payloads of every pending (point, policy): read from the store when a
+    previous run planned them, else planned on the backend (one task per point)
+    and stored. Failures are recorded.
+
+    Returns the payloads and their stored summaries.
     """
-    bar = _Progress(show, "planning", len(keys), unit="plan")
-    planned: dict[tuple[int, str], Plan | ClosedLoopWork] = {}
+    rows = {(p.point, p.policy): p for p in store.plans()}
+    works: dict[tuple[int, str], Work] = {}
     summaries: dict[tuple[int, str], dict[str, Any]] = {}
+    for key in keys:
+        row = rows[key]
+        if row.status != "planned" or row.plan is None or key[1] in CLOSED_LOOP:
+            continue
+        w = _decoded(campaign, scenarios[key[0]], key[1], store.payloads(*key), engine)
+        if w is not None:
+            works[key] = w
+            summaries[key] = {k: v for k, v in row.plan.items() if k != "sampling"}
+    todo: dict[int, list[str]] = {}
+    for key in keys:
+        if key not in works:
+            todo.setdefault(key[0], []).append(key[1])
+    bar = _Progress(show, "planning", len(todo), unit="point")
+    n_orders = _orders_to_plan(campaign)
     try:
-        tasks = [(k, scenarios[k[0]], k[1], campaign.seed) for k in keys]
-        for key, p, summary, err in be.map(_plan_task, tasks):
+        tasks = [(i, scenarios[i], pols, campaign.seed, engine, campaign.link,
+                  campaign.replications_per_order, n_orders) for i, pols in todo.items()]
+        for point, results in be.map(_plan_point, tasks):
             bar.update(1)
-            if err is not None or p is None or summary is None:
-                store.set_plan(key[0], key[1], "failed", error=f"planning failed: {err}")
-                continue
-            store.set_plan(key[0], key[1], "planned",
-                           expected_exact=summary.pop("expected_exact"),
-                           expected_approx=summary.pop("expected_approx"), plan=summary)
-            planned[key] = p
-            summaries[key] = summary
+            for policy, work, summary, err in results:
+                if err is not None or work is None or summary is None:
+                    store.set_plan(point, policy, "failed", error=f"planning failed: {err}")
+                    continue
+                # Payloads first: a "planned" row always has them.
+                store.set_payloads(point, policy, _encoded(work))
+                store.set_plan(point, policy, "planned",
+                               expected_exact=summary.pop("expected_exact"),
+                               expected_approx=summary.pop("expected_approx"), plan=summary)
+                works[(point, policy)] = work
+                summaries[(point, policy)] = summary
     finally:
         bar.close()
-    return planned, summaries
+    return works, summaries
 
 
-def _jobs(campaign: Campaign, store: CampaignStore,
-          planned: dict[tuple[int, str], Plan | ClosedLoopWork],
+def _jobs(campaign: Campaign, store: CampaignStore, works: dict[tuple[int, str], Work],
           summaries: dict[tuple[int, str], dict[str, Any]]) -> list[Job]:
     """The driver's jobs, with each point's sampling (estimator, tilt) chosen and stored."""
-    engine = resolve_engine(campaign.engine, campaign.link)  # checked when loaded
-    works = {key: _work(planned[key], key[1], campaign, engine) for key in sorted(planned)}
+    works = {key: works[key] for key in sorted(works)}
     by_point: dict[int, dict[tuple[int, str], Any]] = {}
     for key, w in works.items():
         by_point.setdefault(key[0], {})[key] = w
@@ -424,19 +501,6 @@ def _jobs(campaign: Campaign, store: CampaignStore,
     return jobs
 
 
-def _work(p: Plan | ClosedLoopWork, policy: str, campaign: Campaign, engine: str) -> Work:
-    """A plan's payload, or for a randomized policy its pool (``p``: the pool's order 0);
-    a closed-loop policy's payload as planned."""
-    if isinstance(p, ClosedLoopWork):
-        return p
-    if policy not in RANDOMIZED:
-        return payload(p, engine, campaign.link)
-    pool = OrderPool(p.scenario, policy, campaign.seed, campaign.replications_per_order,
-                     None, engine, campaign.link)
-    pool.adopt(0, p)
-    return pool
-
-
 def _execute(campaign: Campaign, store: CampaignStore, be: Backend, rec: RunRecord,
              show: bool) -> None:
     rows = {(p.point, p.policy): p for p in store.plans()}
@@ -446,16 +510,17 @@ def _execute(campaign: Campaign, store: CampaignStore, be: Backend, rec: RunReco
             if rows[(i, pol)].status != "done"]
     if not keys:
         return
+    engine = resolve_engine(campaign.engine, campaign.link)  # checked when loaded
     t0 = time.perf_counter()
-    planned, summaries = _plan_all(campaign, store, be, keys, scenarios, show)
+    works, summaries = _plan_all(campaign, store, be, keys, scenarios, engine, show)
     rec.planning_time_s = time.perf_counter() - t0
-    jobs = _jobs(campaign, store, planned, summaries)
+    jobs = _jobs(campaign, store, works, summaries)
     bar = _Progress(show, "replications", 0)
     try:
         out = run_replications(jobs, campaign.replications, seed=campaign.seed,
                                link=campaign.link,
-                               engine=resolve_engine(campaign.engine, campaign.link),
-                               backend=be, sink=_StoreSink(store), progress=bar)
+                               engine=engine, backend=be, sink=_StoreSink(store),
+                               progress=bar)
     finally:
         bar.close()
     rec.replications_run += out.replications_run

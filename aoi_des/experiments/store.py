@@ -32,6 +32,13 @@ Tables
     (JSON of its :class:`~aoi_des.engines.records.OrderInfo`: the task
     order, its exact and approximate expectations, all-success totals).
     Schema version 3 added the table.
+``payloads``
+    One row per (point, policy, order): ``data``, the planned payload the
+    workers run (:mod:`aoi_des.engines.codec`; ``order`` -1 for the plan of
+    a deterministic policy, ``k`` for order ``k`` of a randomized one), so
+    that a resumed campaign does not plan again. Schema version 4 added the
+    table (and the replication streams of this version differ from version
+    3's).
 ``runs``
     One row per execution: start and end times [UTC ISO 8601], status
     (``running``, ``complete``, ``partial``, ``interrupted``, ``error``),
@@ -74,7 +81,7 @@ from aoi_des.experiments.storefile import (
 from aoi_des.experiments.versions import code_versions
 
 FORMAT = "aoi-des-campaign-store"
-SCHEMA_VERSION = "3"
+SCHEMA_VERSION = "4"
 
 _SCHEMA = """
 CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT) WITHOUT ROWID;
@@ -120,6 +127,13 @@ CREATE TABLE orders (
     policy TEXT NOT NULL,
     "order" INTEGER NOT NULL,
     record TEXT NOT NULL,
+    PRIMARY KEY (point, policy, "order")
+) WITHOUT ROWID;
+CREATE TABLE payloads (
+    point INTEGER NOT NULL,
+    policy TEXT NOT NULL,
+    "order" INTEGER NOT NULL,
+    data BLOB NOT NULL,
     PRIMARY KEY (point, policy, "order")
 ) WITHOUT ROWID;
 CREATE TABLE runs (
@@ -264,6 +278,26 @@ class CampaignStore:
                 (status, error, expected_exact, expected_approx,
                  None if plan is None else _dumps(plan), replications,
                  None if target_met is None else int(target_met), now(), point, policy))
+
+    def set_payloads(self, point: int, policy: str, payloads: Mapping[int, bytes]) -> None:
+        """Keep the planned payloads of a (point, policy) (:mod:`aoi_des.engines.codec`).
+
+        Key ``-1``: the plan of a deterministic policy; ``k >= 0``: order
+        ``k`` of a randomized policy. Replaces what was stored before.
+        """
+        with self._tx():
+            self.con.execute('DELETE FROM payloads WHERE point = ? AND policy = ?',
+                             (point, policy))
+            self.con.executemany(
+                'INSERT INTO payloads (point, policy, "order", data) VALUES (?, ?, ?, ?)',
+                [(point, policy, int(k), sqlite3.Binary(v)) for k, v in payloads.items()])
+
+    def payloads(self, point: int, policy: str) -> dict[int, bytes]:
+        """The stored payloads of a (point, policy), by order (``-1``: a plan)."""
+        rows = self.con.execute(
+            'SELECT "order", data FROM payloads WHERE point = ? AND policy = ? ORDER BY "order"',
+            (point, policy)).fetchall()
+        return {int(k): bytes(v) for k, v in rows}
 
     def points(self) -> list[dict[str, Any]]:
         rows = self.con.execute(

@@ -282,26 +282,60 @@ def test_failed_points_are_retried_on_the_next_run(tmp_path: Path,
                                                    monkeypatch: pytest.MonkeyPatch) -> None:
     c = tiny()
     path = tmp_path / "s.sqlite"
-    orig = runner._plan_task
+    orig = runner._plan_policy
 
-    def flaky(key: Any, scenario: Any, policy: str, seed: int) -> Any:
-        if key == (1, "random"):
-            raise_it = RuntimeError("planner exploded")
-            return key, None, None, replications.error_text(raise_it)
-        return orig(key, scenario, policy, seed)
+    def flaky(scenario: Any, policy: str, *rest: Any) -> Any:
+        if policy == "random" and scenario == c.scenario_for(1):
+            raise RuntimeError("planner exploded")
+        return orig(scenario, policy, *rest)
 
     with monkeypatch.context() as m:
-        m.setattr(runner, "_plan_task", flaky)
+        m.setattr(runner, "_plan_policy", flaky)
         rec = run_campaign(c, path, n_jobs=1, progress=False)
     assert rec.status == "partial" and rec.pairs_failed == 1
-    assert rec.failures == [{"point": 1, "policy": "random",
-                             "error": "planning failed: RuntimeError: planner exploded"}]
+    assert [(f["point"], f["policy"]) for f in rec.failures] == [(1, "random")]
+    assert rec.failures[0]["error"].startswith(
+        "planning failed: RuntimeError: planner exploded")
     assert rec.replications_stored == 180  # the other three pairs completed
     rec = run_campaign(c, path, n_jobs=1, progress=False)
     assert rec.status == "complete" and rec.replications_run == 60
     ref = tmp_path / "ref.sqlite"
     run_campaign(c, ref, n_jobs=1, progress=False)
     pd.testing.assert_frame_equal(rows(path), rows(ref))
+
+
+def test_a_resumed_campaign_does_not_plan_again(tmp_path: Path,
+                                               monkeypatch: pytest.MonkeyPatch) -> None:
+    """Plans (and a randomized policy's orders) are stored as they are made."""
+    c = tiny()
+    path = tmp_path / "s.sqlite"
+
+    def stop(*a: Any, **k: Any) -> Any:
+        raise KeyboardInterrupt
+
+    with monkeypatch.context() as m:
+        m.setattr(runner, "run_replications", stop)
+        with pytest.raises(KeyboardInterrupt):
+            run_campaign(c, path, n_jobs=1, progress=False)
+    with open_store(path) as st:
+        assert {p.status for p in st.plans()} == {"planned"}
+        assert all(st.payloads(p.point, p.policy) for p in st.plans())
+        n_orders = -(-60 // c.replications_per_order)
+        assert sorted(st.payloads(0, "random")) == list(range(n_orders))
+        assert st.payloads(0, "greedy").keys() == {-1}
+
+    def no_planning(*a: Any, **k: Any) -> Any:
+        raise AssertionError("planned again")
+
+    with monkeypatch.context() as m:
+        m.setattr(runner, "_plan_policy", no_planning)
+        rec = run_campaign(c, path, n_jobs=1, progress=False)
+    assert rec.status == "complete" and rec.replications_run == 240
+    ref = tmp_path / "ref.sqlite"
+    run_campaign(c, ref, n_jobs=1, progress=False)
+    pd.testing.assert_frame_equal(rows(path), rows(ref))
+    with open_store(path) as a, open_store(ref) as b:
+        assert a.orders(0, "random") == b.orders(0, "random")
 
 
 def test_a_failing_simulation_chunk_fails_its_pair_only(tmp_path: Path,

@@ -1,0 +1,168 @@
+"""Payloads as bytes: what a campaign store keeps of a planned point, so a resume does not plan.
+
+A campaign plans every (point, policy) once; the store keeps the payload the
+workers run (:func:`aoi_des.engines.chunk.payload`): for the vectorized
+engine the :class:`~aoi_des.engines.vectorized.CompiledPlan` (a few kB), for
+the SimPy engine the :class:`~aoi_des.planning.schedule.Plan` with its
+cycles' trajectories. An order of a randomized policy is stored with its
+:class:`~aoi_des.engines.records.OrderInfo`.
+
+The format is numpy's ``.npz`` written without pickles (``allow_pickle`` is
+off when reading, so a store file can never run code), with a JSON header of
+the scalar fields. The codec follows the dataclasses' fields, so a field
+added to a payload class is carried without a change here; a header that
+does not name the payload's fields exactly (a store of another code
+version) is refused with :class:`~aoi_des.errors.SimulationError`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import json
+from typing import Any
+
+import numpy as np
+
+from aoi_des.config.scenario import Scenario
+from aoi_des.engines.records import OrderInfo
+from aoi_des.engines.vectorized import CompiledPlan
+from aoi_des.errors import SimulationError
+from aoi_des.planning.schedule import Cycle, Plan
+
+__all__ = ["decode_payload", "encode_payload"]
+
+_VERSION = 1
+
+
+def _fields(cls: type) -> list[str]:
+    return [f.name for f in dataclasses.fields(cls)]
+
+
+def _compiled_parts(cp: CompiledPlan, arrays: dict[str, np.ndarray]) -> dict[str, Any]:
+    header: dict[str, Any] = {}
+    for name in _fields(CompiledPlan):
+        v = getattr(cp, name)
+        if isinstance(v, np.ndarray):
+            arrays[f"cp.{name}"] = v
+        elif isinstance(v, tuple):  # a tuple of arrays (task_cycles)
+            arrays[f"cp.{name}.lengths"] = np.array([len(a) for a in v], dtype=np.int64)
+            arrays[f"cp.{name}.data"] = (np.concatenate(v) if v else np.zeros(0, dtype=np.int64))
+        else:
+            header[name] = v
+    return header
+
+
+def _compiled_from(header: dict[str, Any], z: Any) -> CompiledPlan:
+    kw: dict[str, Any] = {}
+    for f in dataclasses.fields(CompiledPlan):
+        if f.name in header:
+            kw[f.name] = header[f.name]
+        elif f"cp.{f.name}" in z:
+            kw[f.name] = z[f"cp.{f.name}"]
+        else:
+            lengths, data = z[f"cp.{f.name}.lengths"], z[f"cp.{f.name}.data"]
+            kw[f.name] = tuple(np.split(data, np.cumsum(lengths)[:-1])) if len(lengths) else ()
+    return CompiledPlan(**kw)
+
+
+# Cycle fields that are arrays of one length per cycle (concatenated, with offsets).
+_CYCLE_ARRAYS = ("positions_m", "tx_slots", "tx_snr_db", "tx_bits")
+
+
+def _plan_parts(p: Plan, arrays: dict[str, np.ndarray]) -> dict[str, Any]:
+    header = {name: getattr(p, name) for name in _fields(Plan)
+              if name not in ("scenario", "cycles")}
+    header["assumed_delivery_slots"] = list(p.assumed_delivery_slots)
+    for name in _fields(Cycle):
+        values = [getattr(c, name) for c in p.cycles]
+        if name in _CYCLE_ARRAYS:
+            arrays[f"cycle.{name}.lengths"] = np.array([len(v) for v in values], dtype=np.int64)
+            arrays[f"cycle.{name}.data"] = (np.concatenate(values) if values
+                                            else np.zeros((0, 3) if name == "positions_m"
+                                                          else 0))
+        else:
+            arrays[f"cycle.{name}"] = np.asarray(values)
+    header["n_cycles"] = len(p.cycles)
+    return header
+
+
+def _plan_from(header: dict[str, Any], z: Any, scenario: Scenario) -> Plan:
+    n = int(header.pop("n_cycles"))
+    columns: dict[str, list[Any]] = {}
+    for name in _fields(Cycle):
+        if name in _CYCLE_ARRAYS:
+            lengths, data = z[f"cycle.{name}.lengths"], z[f"cycle.{name}.data"]
+            columns[name] = np.split(data, np.cumsum(lengths)[:-1]) if n else []
+        else:
+            columns[name] = z[f"cycle.{name}"].tolist()
+    cycles = tuple(Cycle(**{name: columns[name][i] for name in columns}) for i in range(n))
+    header["assumed_delivery_slots"] = tuple(int(x) for x in header["assumed_delivery_slots"])
+    return Plan(scenario=scenario, cycles=cycles, **header)
+
+
+def encode_payload(work: Plan | CompiledPlan, info: OrderInfo | None = None) -> bytes:
+    """A payload (and an order's figures) as bytes (:func:`decode_payload` inverts it).
+
+    Parameters
+    ----------
+    work : Plan or CompiledPlan
+        What :func:`aoi_des.engines.chunk.payload` made of a plan. A
+        ``Plan`` is stored without its scenario (the campaign rebuilds it).
+    info : OrderInfo, optional
+        The figures of an order of a randomized policy.
+
+    Returns
+    -------
+    bytes
+    """
+    arrays: dict[str, np.ndarray] = {}
+    if isinstance(work, CompiledPlan):
+        kind, header = "compiled", _compiled_parts(work, arrays)
+    elif isinstance(work, Plan):
+        kind, header = "plan", _plan_parts(work, arrays)
+    else:
+        raise SimulationError("payload", type(work).__name__, "cannot be stored")
+    meta = {"version": _VERSION, "kind": kind, "fields": header,
+            "info": None if info is None else info.record()}
+    arrays["header"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)  # type: ignore[arg-type]
+    return buf.getvalue()
+
+
+def decode_payload(data: bytes, scenario: Scenario | None = None
+                   ) -> tuple[Plan | CompiledPlan, OrderInfo | None]:
+    """The payload and order figures that :func:`encode_payload` wrote.
+
+    Parameters
+    ----------
+    data : bytes
+    scenario : Scenario, optional
+        The point's scenario; needed for a stored ``Plan``.
+
+    Raises
+    ------
+    SimulationError
+        Field ``payload``: bytes of another format or code version.
+    """
+    try:
+        with np.load(io.BytesIO(data), allow_pickle=False) as z:
+            meta = json.loads(bytes(z["header"]).decode())
+            if meta.get("version") != _VERSION:
+                raise SimulationError("payload", meta.get("version"),
+                                      f"is not payload format {_VERSION}")
+            header = dict(meta["fields"])
+            if meta["kind"] == "compiled":
+                work: Plan | CompiledPlan = _compiled_from(header, z)
+            else:
+                if scenario is None:
+                    raise SimulationError("scenario", None, "a stored plan needs its scenario")
+                work = _plan_from(header, z, scenario)
+    except SimulationError:
+        raise
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise SimulationError("payload", f"{len(data)} bytes",
+                              f"is not a stored payload of this version ({e})") from None
+    info = meta.get("info")
+    return work, None if info is None else OrderInfo.from_record(info)
