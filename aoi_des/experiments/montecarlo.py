@@ -57,7 +57,7 @@ from aoi_des.experiments.estimators import (
     sampling_for,
 )
 from aoi_des.experiments.limits import check_simulation
-from aoi_des.experiments.replications import Job, run_replications
+from aoi_des.experiments.replications import Job, Progress, run_replications
 from aoi_des.experiments.results import (
     PAIRED_COLUMNS,
     PolicyDraws,
@@ -325,6 +325,7 @@ def simulate(
     tilt: float | None = None,
     replications_per_order: int | None = None,
     cycle_method: str | None = None,
+    progress: Progress | None = None,
 ) -> SimulationResult:
     """Monte Carlo simulation of the total AoI of one or more policies' plans.
 
@@ -390,6 +391,10 @@ def simulate(
         (:mod:`aoi_des.engines.pool`). Default 50.
     cycle_method : {"paper", "threshold", "brute-force"}, optional
         One-cycle optimizer of the plans (default the scenario's).
+    progress : Progress, optional
+        Told of the replications as their chunks complete (``update(n)``)
+        and of the run's total (``set_total(n)``), e.g. the command line's
+        progress bar; none by default.
 
     Returns
     -------
@@ -436,7 +441,7 @@ def simulate(
         jobs = [Job(name, 0, w, estimator=sampling[name].estimator, tilt=sampling[name].tilt)
                 for name, w in works.items()]
         run_replications(jobs, rule, seed=seed, link=link, engine=eng, backend=be, sink=sink,
-                         chunk_size=chunk_size, trace=bool(trace))
+                         chunk_size=chunk_size, trace=bool(trace), progress=progress)
         results = {name: sink.result(name) for name in works}
         effect = None if link == "mean" else _link_effect(works, results, sink, seed, be)
     closed = [n for n, w in works.items() if isinstance(w, ClosedLoopWork)]
