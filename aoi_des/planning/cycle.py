@@ -56,7 +56,9 @@ References
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import contextlib
+from collections.abc import Callable, Iterator
+from contextvars import ContextVar
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
@@ -84,6 +86,26 @@ from aoi_des.planning.transmission import (
 
 if TYPE_CHECKING:
     from aoi_des.config.scenario import Scenario
+
+
+#: Told of every brute-force search finished in its context (:func:`observe_brute_force`).
+_brute_force_observer: ContextVar[Callable[[], None] | None] = ContextVar(
+    "brute_force_observer", default=None)
+
+
+@contextlib.contextmanager
+def observe_brute_force(callback: Callable[[], None]) -> Iterator[None]:
+    """Call ``callback()`` after each brute-force cycle search run inside the ``with`` block.
+
+    One search takes seconds on the paper scenario and a plan makes tens of
+    them, so the command line counts them on a progress bar; planning itself
+    prints nothing. Only the searches of this process and context are seen.
+    """
+    token = _brute_force_observer.set(callback)
+    try:
+        yield
+    finally:
+        _brute_force_observer.reset(token)
 
 
 def optimize_cycle_brute_force(
@@ -156,6 +178,9 @@ def optimize_cycle_brute_force(
             i = int(np.argmax(G))
             if np.isfinite(G[i]) and (best is None or G[i] > best.average_gain):
                 best = CycleDesign(int(k), int(w[i]), float(tt[i]), float(P[i]), float(G[i]))
+    observer = _brute_force_observer.get()
+    if observer is not None:
+        observer()
     return best
 
 
@@ -407,6 +432,7 @@ __all__ = [
     "average_gain",
     "build_cycle",
     "check_cycle_method",
+    "observe_brute_force",
     "optimal_flight_time",
     "optimize_cycle",
     "optimize_cycle_brute_force",
