@@ -82,6 +82,10 @@ from aoi_des.experiments.versions import code_versions
 
 FORMAT = "aoi-des-campaign-store"
 SCHEMA_VERSION = "4"
+#: Schema versions :func:`open_store` reads (a version-3 store has no stored
+#: payloads and was made with the replication streams of its version: it can
+#: be summarized and exported, not resumed).
+READABLE_VERSIONS = ("3", SCHEMA_VERSION)
 
 _SCHEMA = """
 CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT) WITHOUT ROWID;
@@ -294,6 +298,8 @@ class CampaignStore:
 
     def payloads(self, point: int, policy: str) -> dict[int, bytes]:
         """The stored payloads of a (point, policy), by order (``-1``: a plan)."""
+        if self.meta().get("schema_version") == "3":  # before the table
+            return {}
         rows = self.con.execute(
             'SELECT "order", data FROM payloads WHERE point = ? AND policy = ? ORDER BY "order"',
             (point, policy)).fetchall()
@@ -464,7 +470,7 @@ def _insert_run(con: sqlite3.Connection, record: Mapping[str, Any], forced: bool
     return int(cur.lastrowid or 0)
 
 
-def _check_is_store(path: Path, con: sqlite3.Connection) -> dict[str, str]:
+def _check_is_store(path: Path, con: sqlite3.Connection, run: bool) -> dict[str, str]:
     tables = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type='table'")}
     if "meta" not in tables:
         raise StoreError("store", str(path), "is an SQLite database but not an aoi-des "
@@ -474,10 +480,14 @@ def _check_is_store(path: Path, con: sqlite3.Connection) -> dict[str, str]:
     if meta.get("format") != FORMAT:
         raise StoreError("store", str(path), "is an SQLite database but not an aoi-des "
                          "campaign store; give another store path")
-    if meta.get("schema_version") != SCHEMA_VERSION:
-        raise StoreError("store", str(path), f"has schema version "
-                         f"{meta.get('schema_version')}, this aoi-des reads version "
-                         f"{SCHEMA_VERSION}")
+    version = meta.get("schema_version")
+    if version != SCHEMA_VERSION and (run or version not in READABLE_VERSIONS):
+        raise StoreError("store", str(path), f"has schema version {version}, this aoi-des "
+                         + (f"continues version {SCHEMA_VERSION} only (versions "
+                            f"{', '.join(READABLE_VERSIONS)} can be read: campaign status, "
+                            "summary, export); run the campaign into a new store"
+                            if version in READABLE_VERSIONS else
+                            f"reads versions {', '.join(READABLE_VERSIONS)}"))
     missing = {"points", "plans", "replications", "orders", "runs"} - tables
     if missing:
         raise damaged(path, f"the tables {', '.join(sorted(missing))} are missing")
@@ -489,10 +499,10 @@ def _check_is_store(path: Path, con: sqlite3.Connection) -> dict[str, str]:
     return meta
 
 
-def _checked(path: Path, con: sqlite3.Connection) -> dict[str, str]:
+def _checked(path: Path, con: sqlite3.Connection, run: bool = False) -> dict[str, str]:
     integrity(con, path)
     try:
-        return _check_is_store(path, con)
+        return _check_is_store(path, con, run)
     except sqlite3.Error as e:
         raise explain(path, e) from None
 
@@ -596,7 +606,7 @@ def _open_in_tx(p: Path, con: sqlite3.Connection, *, name: str, source: str, tex
         _create(con, name=name, source=source, text=text, definition_hash=definition_hash,
                 definition=definition, seed=seed)
     else:
-        meta = _checked(p, con)
+        meta = _checked(p, con, run=True)
         if meta.get("campaign_hash") != definition_hash:
             raise StoreError(
                 "store", str(p), f"holds another campaign definition (campaign "

@@ -455,3 +455,26 @@ def test_a_claim_of_a_reused_pid_or_another_host(tmp_path: Path) -> None:
     finally:
         sleeper.kill()
         sleeper.wait()
+
+
+def test_a_store_of_the_previous_schema_is_read_but_not_resumed(tmp_path: Path) -> None:
+    c = tiny(replications={"count": 20})
+    path = tmp_path / "old.sqlite"
+    run_campaign(c, path, n_jobs=1, progress=False)
+    con = sqlite3.connect(path)
+    with con:
+        con.execute("UPDATE meta SET value = '3' WHERE key = 'schema_version'")
+        con.execute("DROP TABLE payloads")
+    con.close()
+    with open_store(path) as st:
+        assert st.count() == 80 and st.payloads(0, "greedy") == {}
+    with pytest.raises(StoreError, match="has schema version 3, this aoi-des continues "
+                                         "version 4 only"):
+        run_campaign(c, path, n_jobs=1, progress=False)
+    con = sqlite3.connect(path)
+    with con:
+        con.execute("UPDATE meta SET value = '2' WHERE key = 'schema_version'")
+    con.close()
+    with pytest.raises(StoreError, match="has schema version 2, this aoi-des reads versions "
+                                         "3, 4"):
+        open_store(path)
