@@ -17,7 +17,7 @@ expected_aoi_path, optimize_cycle, optimal_flight_time, average_gain.
 Monte Carlo [experiments]: simulate, SimulationResult, estimate,
 paired_difference; campaigns: load_campaign, run_campaign, campaign_status,
 campaign_summary, campaign_paired, campaign_metadata, campaign_layouts, export;
-layouts: layout_features; result files:
+layouts: layout_features; units [model]: mean_age_s; result files:
 run_metadata, write_table, read_metadata.
 Errors: AoiDesError, FieldError, ScenarioError, SimulationError,
 CampaignError, InfeasibleError.
@@ -56,6 +56,7 @@ if TYPE_CHECKING:  # what the lazy table below provides, for type checkers
     )
     from aoi_des.experiments.runner import run_campaign
     from aoi_des.experiments.stats import estimate, paired_difference
+    from aoi_des.model.aoi import mean_age_s
     from aoi_des.model.layout import layout_features
     from aoi_des.planning.cycle import average_gain, optimal_flight_time, optimize_cycle
     from aoi_des.planning.expected import expected_aoi_path, expected_total_aoi
@@ -81,6 +82,7 @@ _EXPORTS = {
     "experiments.campaign": ("load_campaign",),
     "experiments.layouts": ("campaign_layouts",),
     "model.layout": ("layout_features",),
+    "model.aoi": ("mean_age_s",),
     "experiments.runner": ("run_campaign",),
     "experiments.reports": ("campaign_status", "campaign_summary", "campaign_paired",
                             "campaign_metadata", "export"),
@@ -132,6 +134,7 @@ __all__ = [
     "link_budget",
     "load_campaign",
     "load_scenario",
+    "mean_age_s",
     "optimal_flight_time",
     "optimize_cycle",
     "paired_difference",

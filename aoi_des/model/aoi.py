@@ -62,6 +62,7 @@ References
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from typing import Literal
 
@@ -90,6 +91,7 @@ __all__ = [
     "expected_aoi_reduction",
     "expected_total_aoi_approx",
     "expected_total_aoi_exact",
+    "mean_age_s",
     "peak_aoi_sample_path",
     "per_task_expected_total_aoi",
     "total_aoi_sample_path",
@@ -245,6 +247,40 @@ def average_aoi(total: ArrayLike, horizon: int) -> float | FloatArray:
     """
     T = int_scalar("horizon", horizon, minimum=1)
     out = np.asarray(total, dtype=np.float64) / T
+    return float(out) if out.ndim == 0 else out
+
+
+def mean_age_s(total: ArrayLike, horizon: int, n_tasks: int, slot_s: float
+               ) -> float | FloatArray:
+    """Time-average age of one task [s]: ``total * slot_s / (N T)``.
+
+    The one time unit of the figures and reports. The paper's objective, the
+    total AoI ``sum_n sum_{t=1}^{T} A_n(t)``, sums ages counted in slots over
+    ``T`` slots and ``N`` tasks; divided by ``N T`` it is the mean age in
+    slots, times ``slot_s`` in seconds. Being linear, it converts differences
+    and interval bounds of totals the same way.
+
+    Parameters
+    ----------
+    total : float or array_like
+        Total AoI [slots], of all ``n_tasks`` tasks (or of one, with ``n_tasks = 1``).
+    horizon : int
+        ``T`` [slots], ``>= 1``.
+    n_tasks : int
+        Tasks summed in ``total``, ``>= 1``.
+    slot_s : float
+        Slot length [s], ``> 0``.
+
+    Returns
+    -------
+    float or ndarray
+        [s], same shape as ``total``.
+    """
+    T = int_scalar("horizon", horizon, minimum=1)
+    N = int_scalar("n_tasks", n_tasks, minimum=1)
+    if not (isinstance(slot_s, (int, float)) and math.isfinite(slot_s) and slot_s > 0):
+        raise ArgumentError("slot_s", slot_s, "must be a finite number > 0 [s]")
+    out = np.asarray(total, dtype=np.float64) * (float(slot_s) / (N * T))
     return float(out) if out.ndim == 0 else out
 
 

@@ -143,6 +143,18 @@ def test_average_aoi():
     np.testing.assert_allclose(aoi.average_aoi([27, 37], 10), [2.7, 3.7])
 
 
+def test_mean_age_in_seconds_of_a_known_path():
+    # One task, T = 10 slots of 0.1 s: ages 1..10 slots sum to 55 -> 5.5 slots = 0.55 s.
+    total = aoi.total_aoi_sample_path([], [], [], 10)
+    assert total == 55
+    assert aoi.mean_age_s(total, 10, 1, 0.1) == pytest.approx(0.55)
+    # Two tasks: the mean of their ages; linear, so differences convert alike.
+    np.testing.assert_allclose(aoi.mean_age_s([110, 90], 10, 2, 0.1), [0.55, 0.45])
+    for bad in ({"slot_s": 0.0}, {"slot_s": math.nan}, {"n_tasks": 0}):
+        with pytest.raises(ArgumentError, match=next(iter(bad))):
+            aoi.mean_age_s(1.0, **{"horizon": 10, "n_tasks": 1, "slot_s": 0.1, **bad})
+
+
 def test_aoi_gain_values():
     # P (g - g') (T - d + 1): delivery slot itself counts.
     assert aoi.aoi_gain(6, 2, 0.5, 8, 10) == pytest.approx(0.5 * 4 * 3)
