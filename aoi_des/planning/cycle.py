@@ -385,8 +385,29 @@ def _optimized(scenario: Scenario, task: int, start_m: FloatArray | tuple[float,
     check_cycle_method(method)
     cache = cache if cache is not None else TransmissionCache()
     x0 = np.asarray(start_m, dtype=float)
-    return x0, cache, OPTIMIZERS[method](scenario, task, x0, start_slot, previous_generation,
-                                         cache=cache)
+    optimizer = OPTIMIZERS[method]
+    # The design is a function of these arguments alone (the cache changes
+    # costs, never answers): the cache remembers it for the other policies
+    # and orders of the scenario that ask for the same cycle.
+    key = ("design", method, int(task), x0.tobytes(), int(start_slot),
+           float(previous_generation))
+    return x0, cache, cache.remember(scenario, key, lambda: optimizer(
+        scenario, task, x0, start_slot, previous_generation, cache=cache))
+
+
+def optimize_cycle_design(
+    scenario: Scenario, task: int, start_m: FloatArray | tuple[float, ...],
+    start_slot: int, previous_generation: float, method: str | None = None, *,
+    cache: TransmissionCache | None = None,
+) -> CycleDesign | None:
+    """The design :func:`optimize_cycle` materializes, or None when none delivers by T.
+
+    Arguments and errors as in :func:`optimize_cycle`;
+    :func:`build_cycle` of the design (from ``start_m`` at ``start_slot``)
+    is :func:`optimize_cycle`'s cycle, and its ``average_gain`` the cycle's.
+    """
+    return _optimized(scenario, task, start_m, start_slot, previous_generation, method,
+                      cache)[2]
 
 
 class CycleFigures(NamedTuple):
@@ -436,6 +457,7 @@ __all__ = [
     "optimal_flight_time",
     "optimize_cycle",
     "optimize_cycle_brute_force",
+    "optimize_cycle_design",
     "optimize_cycle_figures",
     "optimize_cycle_paper",
     "optimize_cycle_threshold",

@@ -42,7 +42,7 @@ References
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from numbers import Integral
 from typing import Any
@@ -52,7 +52,13 @@ import numpy as np
 from aoi_des.config.scenario import Scenario
 from aoi_des.config.sections import DP_REWARDS
 from aoi_des.errors import NO_VALUE, ArgumentError, InfeasibleError, choice_error
-from aoi_des.planning.cycle import check_cycle_method, optimize_cycle
+from aoi_des.planning.cycle import (
+    CycleDesign,
+    build_cycle,
+    check_cycle_method,
+    optimize_cycle,
+    optimize_cycle_design,
+)
 from aoi_des.planning.dp import check_dp_model, dp_model, dp_schedule
 from aoi_des.planning.expected import expected_total_aoi
 from aoi_des.planning.randomized import RANDOMIZED, OrderCache, order_generator, sample_order
@@ -106,6 +112,12 @@ class _Planner:
         """The optimized cycle of ``task`` from ``pos`` [m] at instant ``t``, or None."""
         return optimize_cycle(self.scenario, task, pos, t, state.previous(task, self.reward),
                               method=self.cycle_method, cache=self.cache)
+
+    def design(self, task: int, pos: np.ndarray, t: int, state: _State) -> CycleDesign | None:
+        """The design :meth:`cycle` materializes (its ``average_gain`` is the cycle's), or None."""
+        return optimize_cycle_design(self.scenario, task, pos, t,
+                                     state.previous(task, self.reward),
+                                     method=self.cycle_method, cache=self.cache)
 
     def start(self) -> tuple[_State, np.ndarray, int]:
         """Initial state, the UAV's start position [m] and instant 0."""
@@ -170,16 +182,19 @@ def _greedy(p: _Planner) -> list[Cycle]:
     state, pos, t = p.start()
     out: list[Cycle] = []
     while True:
-        best: Cycle | None = None
+        # The candidates are compared by their designs' G_avg (the cycles'
+        # own): only the chosen one is materialized.
+        best: tuple[int, CycleDesign] | None = None
         for n in range(p.scenario.n_tasks):
-            c = p.cycle(n, pos, t, state)
-            if c is not None and (best is None or c.average_gain > best.average_gain):
-                best = c
+            d = p.design(n, pos, t, state)
+            if d is not None and (best is None or d.average_gain > best[1].average_gain):
+                best = (n, d)
         if best is None:
             return out
-        out.append(best)
-        state.update(best)
-        pos, t = best.end_position_m, best.delivery_slot
+        c = build_cycle(p.scenario, best[0], pos, t, best[1], cache=p.cache)
+        out.append(c)
+        state.update(c)
+        pos, t = c.end_position_m, c.delivery_slot
 
 
 def _randomized(p: _Planner, policy: str, seed: int, order: int,
@@ -315,6 +330,81 @@ def plan(
                 planning_time_s=time.perf_counter() - t0, dropped_cycles=dropped)
 
 
+def plan_many(
+    scenario: Scenario, policies: Sequence[str], seed: int | None = None, *,
+    orders: Mapping[str, int] | None = None, cycle_method: str | None = None,
+    dp_reward: str | None = None, dp_model_kind: str | None = None,
+    cache: TransmissionCache | None = None,
+) -> dict[str, list[Plan]]:
+    """Plan several policies of one scenario, and the first orders of the randomized ones.
+
+    The plans are those of :func:`plan` called one by one with the same
+    arguments (the same cycles, element by element); they are cheaper
+    because they share one :class:`~aoi_des.planning.transmission.TransmissionCache`
+    -- the transmission flights, the flight times of eq. (17) and the
+    one-cycle designs, which are functions of their arguments -- and, per
+    randomized policy, one :class:`~aoi_des.planning.randomized.OrderCache`
+    of task prefixes. Greedy's first candidates are the first cycles of
+    every random order and of the DP's model, and the orders share their
+    prefixes. Each plan's ``planning_time_s`` is the time spent on it, with
+    the caches as the plans before it left them.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    policies : sequence of str
+        Distinct names of :data:`POLICIES`, planned in this order.
+    seed : int, optional
+        Root seed of the randomized policies' orders (default 0).
+    orders : mapping of str to int, optional
+        Per randomized policy, how many orders to plan (orders ``0..K-1``,
+        ``K >= 1``); default 1.
+    cycle_method, dp_reward, dp_model_kind
+        As in :func:`plan`.
+    cache : TransmissionCache, optional
+        Shared by every plan (a fresh one when not given).
+
+    Returns
+    -------
+    dict of str to list of Plan
+        Per policy, in the order of ``policies``: its plan (a list of one),
+        or the randomized policy's orders ``0..K-1``.
+
+    Raises
+    ------
+    ArgumentError
+        As :func:`plan`; field ``policies`` for ``"sequence"`` or a name
+        given twice, field ``orders`` for a count that is not an integer
+        >= 1 or a policy not randomized or not planned.
+    """
+    names = list(policies)
+    for name in names:
+        if name not in POLICIES:
+            raise choice_error(ArgumentError, "policies", name, POLICIES, "policy")
+    if len(set(names)) < len(names):
+        raise ArgumentError("policies", names, "names a policy more than once")
+    counts = dict(orders or {})
+    for name, k in counts.items():
+        if name not in names or name not in RANDOMIZED:
+            raise ArgumentError("orders", counts, f"{name!r} is not a randomized policy of "
+                                f"policies {names}")
+        if isinstance(k, bool) or not isinstance(k, Integral) or k < 1:
+            raise ArgumentError("orders", counts, f"the count of {name!r} must be an "
+                                "integer >= 1")
+    shared = cache if cache is not None else TransmissionCache()
+    out: dict[str, list[Plan]] = {}
+    for name in names:
+        options: dict[str, Any] = {"cycle_method": cycle_method, "dp_reward": dp_reward,
+                                   "dp_model_kind": dp_model_kind}
+        if name in RANDOMIZED:
+            oc = OrderCache(transmission=shared)
+            out[name] = [plan(scenario, name, seed, order=k, order_cache=oc, **options)
+                         for k in range(int(counts.get(name, 1)))]
+        else:
+            out[name] = [plan(scenario, name, seed, cache=shared, **options)]
+    return out
+
+
 def _align(seq: Sequence[int], assumed: Sequence[int], cycles: Sequence[Cycle]) -> list[int]:
     # Pair each materialized cycle with the DP's assumed delivery of the same
     # position in the order (dropped cycles are skipped in order).
@@ -392,4 +482,5 @@ def exhaustive_search(scenario: Scenario, *, cycle_method: str | None = None,
     return best[0], best[1], count
 
 
-__all__ = ["EXHAUSTIVE_MAX_TASKS", "POLICIES", "exhaustive_search", "materialize", "plan"]
+__all__ = ["EXHAUSTIVE_MAX_TASKS", "POLICIES", "exhaustive_search", "materialize", "plan",
+           "plan_many"]

@@ -38,8 +38,9 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -66,6 +67,8 @@ if TYPE_CHECKING:
 
 #: Margin [dB] over the envelope's best mean SNR in :meth:`TransmissionCache.cannot_deliver`.
 BOUND_MARGIN_DB = 3.0
+
+_T = TypeVar("_T")
 
 GRADIENT_STEP_M = 1e-3
 """Step [m] of the central differences of the rate gradient, for channels without a closed form."""
@@ -420,6 +423,13 @@ class TransmissionCache:
     answer, only its cost: a covered request gets the prefix of the longer
     flight, which is the flight it would have computed.
 
+    It also remembers results of the planner that are functions of their
+    exact arguments (:meth:`remember`): the one-cycle optimizers' designs
+    by (method, task, start position, start slot, previous generation), so
+    that the policies and orders of one scenario that ask for the same cycle
+    (greedy's candidates, the first cycles of the random orders, the DP's
+    model and first cycle) optimize it once.
+
     Parameters
     ----------
     max_entries : int
@@ -452,6 +462,7 @@ class TransmissionCache:
         self._undelivered = False
         self._flight_times: OrderedDict[float, tuple[FloatArray, NDArray[np.bool_]]] = \
             OrderedDict()
+        self._memo: OrderedDict[Hashable, Any] = OrderedDict()
 
     def __len__(self) -> int:
         return len(self._profiles)
@@ -468,6 +479,25 @@ class TransmissionCache:
         self._bits_bound = None
         self._undelivered = False
         self._flight_times.clear()
+        self._memo.clear()
+
+    def remember(self, scenario: Scenario, key: Hashable, compute: Callable[[], _T]) -> _T:
+        """``compute()``, or what it returned for an equal ``key`` before (least recently used).
+
+        For results that are a function of the scenario and ``key`` alone
+        (the caller puts every argument in the key, floats and positions
+        exactly, e.g. as bytes): a remembered one is the one that would be
+        computed. At most ``max_entries`` results are kept.
+        """
+        self._bind(scenario)
+        if key in self._memo:
+            self._memo.move_to_end(key)
+            return self._memo[key]
+        value = compute()
+        self._memo[key] = value
+        while len(self._memo) > self.max_entries:
+            self._memo.popitem(last=False)
+        return value
 
     def flight_times(self, scenario: Scenario, distance_m: float, sensing_slots: FloatArray
                      ) -> FloatArray:

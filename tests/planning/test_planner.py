@@ -274,6 +274,48 @@ def test_random_policy_is_reproducible_from_its_seed(make_scenario) -> None:
     assert plan(sc, "greedy").seed is None
 
 
+def _same_cycles(a: Plan, b: Plan) -> None:
+    assert [c.record() for c in a.cycles] == [c.record() for c in b.cycles]
+    for c1, c2 in zip(a.cycles, b.cycles, strict=True):
+        for f in ("positions_m", "tx_slots", "tx_snr_db", "tx_bits"):
+            np.testing.assert_array_equal(getattr(c1, f), getattr(c2, f), err_msg=f)
+    assert (a.assumed_delivery_slots, a.dropped_cycles, a.reason, a.seed, a.order) == \
+        (b.assumed_delivery_slots, b.dropped_cycles, b.reason, b.seed, b.order)
+
+
+@pytest.mark.parametrize("horizon", [3000, 9000])
+def test_plan_many_gives_the_plans_of_plan_one_by_one(make_scenario, horizon: int) -> None:
+    # Shared caches change the cost only: every cycle equals plan()'s, element
+    # by element, whatever the order in which the policies are planned.
+    sc = make_scenario([(60.0, 30.0), (-50.0, 70.0), (20.0, -100.0)],
+                       timing__horizon_slots=horizon)
+    pols = ["random", "greedy", "dp", "random-round"]
+    many = pl.plan_many(sc, pols, seed=5, orders={"random": 4, "random-round": 2})
+    assert list(many) == pols and [len(v) for v in many.values()] == [4, 1, 1, 2]
+    for policy, plans in many.items():
+        for k, p in enumerate(plans):
+            one = plan(sc, policy, seed=5, order=k if policy in pl.RANDOMIZED else None)
+            assert p.policy == policy
+            _same_cycles(p, one)
+    approx = pl.plan_many(sc, ["greedy"], dp_reward="approx", cycle_method="threshold")
+    _same_cycles(approx["greedy"][0], plan(sc, "greedy", dp_reward="approx",
+                                           cycle_method="threshold"))
+
+
+def test_plan_many_rejects_bad_policies_and_orders(make_scenario) -> None:
+    sc = make_scenario([(60.0, 30.0)], timing__horizon_slots=2000)
+    with pytest.raises(ArgumentError, match=r"^policies = 'sequence': unknown policy"):
+        pl.plan_many(sc, ["dp", "sequence"])
+    with pytest.raises(ArgumentError, match=r"^policies = \['dp', 'dp'\]: names a policy more"):
+        pl.plan_many(sc, ["dp", "dp"])
+    with pytest.raises(ArgumentError, match=r"^orders = .*'greedy' is not a randomized policy"):
+        pl.plan_many(sc, ["greedy"], orders={"greedy": 2})
+    with pytest.raises(ArgumentError, match=r"^orders = .*'random' is not a randomized policy"):
+        pl.plan_many(sc, ["dp"], orders={"random": 2})
+    with pytest.raises(ArgumentError, match=r"^orders = .*must be an integer >= 1"):
+        pl.plan_many(sc, ["random"], orders={"random": 0})
+
+
 def test_sequence_policy_drops_what_does_not_fit_and_says_so(make_scenario) -> None:
     sc = make_scenario([(60.0, 30.0), (-50.0, 70.0)], timing__horizon_slots=2500)
     p = plan(sc, "sequence", sequence=[0, 1] * 10)
