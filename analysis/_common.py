@@ -127,3 +127,32 @@ def fail(message: str) -> NoReturn:
     """One line on stderr and exit status 2 (the CLI's convention for user errors)."""
     sys.stderr.write(f"error: {message}\n")
     raise SystemExit(2)
+
+
+def point_units(store: str | Path) -> pd.DataFrame:
+    """Per point of a store: ``horizon_slots``, ``slot_s`` and ``n_tasks`` of its scenario.
+
+    What :func:`aoi_des.mean_age_s` needs to show a point's totals in seconds
+    (the figures' one time unit).
+    """
+    from aoi_des.experiments.store import open_store
+
+    rows = []
+    with open_store(store) as st:
+        for p in st.points():
+            sc = p["scenario"] or {}
+            timing = sc.get("timing", {})
+            rows.append({"point": p["point"], "horizon_slots": timing.get("horizon_slots"),
+                         "slot_s": timing.get("slot_s"), "n_tasks": len(sc.get("tasks", []))})
+    return pd.DataFrame(rows, columns=["point", "horizon_slots", "slot_s", "n_tasks"])
+
+
+def with_ages(df: pd.DataFrame, store: str | Path, columns: Any) -> pd.DataFrame:
+    """``df`` (with a ``point`` column) plus ``<column>_age_s`` for each total-AoI column:
+    the mean age of a task in seconds (:func:`aoi_des.mean_age_s`)."""
+    u = df[["point"]].merge(point_units(store), on="point", how="left")
+    out = df.copy()
+    factor = (u["slot_s"] / (u["n_tasks"] * u["horizon_slots"])).to_numpy()
+    for c in columns:
+        out[f"{c}_age_s"] = df[c].to_numpy(dtype=float) * factor
+    return out
