@@ -151,8 +151,10 @@ def with_ages(df: pd.DataFrame, store: str | Path, columns: Any) -> pd.DataFrame
     """``df`` (with a ``point`` column) plus ``<column>_age_s`` for each total-AoI column:
     the mean age of a task in seconds (:func:`aoi_des.mean_age_s`)."""
     u = df[["point"]].merge(point_units(store), on="point", how="left")
+    # mean_age_s is linear: its factor for one total converts every column.
+    factor = [aoi_des.mean_age_s(1.0, int(t), int(n), float(s))
+              for t, n, s in zip(u["horizon_slots"], u["n_tasks"], u["slot_s"], strict=True)]
     out = df.copy()
-    factor = (u["slot_s"] / (u["n_tasks"] * u["horizon_slots"])).to_numpy()
     for c in columns:
         out[f"{c}_age_s"] = df[c].to_numpy(dtype=float) * factor
     return out
