@@ -61,6 +61,8 @@ from aoi_des.experiments.replications import Job, Progress, run_replications
 from aoi_des.experiments.results import (
     PAIRED_COLUMNS,
     PolicyDraws,
+    PolicySummary,
+    Tables,
     expectation,
     paired_difference,
     paired_record,
@@ -69,7 +71,7 @@ from aoi_des.experiments.results import (
     summary_row,
     task_summary_rows,
 )
-from aoi_des.experiments.sink import MemorySink
+from aoi_des.experiments.sink import MemorySink, SummarySink
 from aoi_des.experiments.stats import Replications
 from aoi_des.planning.cycle import check_cycle_method
 from aoi_des.planning.policies import POLICIES
@@ -77,7 +79,10 @@ from aoi_des.planning.policies import plan as make_plan
 from aoi_des.planning.randomized import RANDOMIZED
 from aoi_des.planning.schedule import Plan
 
-__all__ = ["SimulationResult", "replication_rule", "simulate"]
+__all__ = ["KEEP", "SimulationResult", "replication_rule", "simulate"]
+
+KEEP = ("rows", "summary")
+"""What a run keeps: every replication's row, or only the accumulators of its estimates."""
 
 
 @dataclass(frozen=True)
@@ -122,6 +127,9 @@ class SimulationResult:
         (:class:`~aoi_des.engines.records.OrderInfo`: tasks, exact and
         approximate expectations); replication ``r`` ran order
         ``r // replications_per_order``.
+    keep : {"rows", "summary"}
+        What the run kept: with ``"summary"`` the ``replications`` table is
+        empty (and not written), the other tables are complete.
     """
 
     replications: pd.DataFrame
@@ -139,6 +147,7 @@ class SimulationResult:
     metadata: dict[str, Any] = field(default_factory=dict, repr=False)
     link_effect: pd.DataFrame | None = None
     orders: dict[str, tuple[OrderInfo, ...]] = field(default_factory=dict, repr=False)
+    keep: str = "rows"
 
     def to_json_dict(self) -> dict[str, Any]:
         """Plain dict for JSON: metadata, per-policy summary and paired differences.
@@ -163,6 +172,8 @@ class SimulationResult:
         """The tables by name (``link_effect`` too under a stochastic link)."""
         out = {"replications": self.replications, "summary": self.summary,
                "task_summary": self.task_summary, "paired": self.paired}
+        if self.keep == "summary":
+            del out["replications"]
         if self.link_effect is not None:
             out["link_effect"] = self.link_effect
         return out
@@ -326,6 +337,7 @@ def simulate(
     replications_per_order: int | None = None,
     cycle_method: str | None = None,
     progress: Progress | None = None,
+    keep: str = "rows",
 ) -> SimulationResult:
     """Monte Carlo simulation of the total AoI of one or more policies' plans.
 
@@ -395,6 +407,12 @@ def simulate(
         Told of the replications as their chunks complete (``update(n)``)
         and of the run's total (``set_total(n)``), e.g. the command line's
         progress bar; none by default.
+    keep : {"rows", "summary"}
+        ``"rows"``: every replication's row (the ``replications`` table);
+        ``"summary"``: only the accumulators of the estimates
+        (:mod:`aoi_des.experiments.summary`), memory independent of the
+        replication count; the same summary, task and paired tables (to
+        rounding), no ``replications`` table and no traces.
 
     Returns
     -------
@@ -420,6 +438,10 @@ def simulate(
         check_cycle_method(cycle_method)
     if tilt is not None and estimator == "naive":
         raise SimulationError("tilt", tilt, "has no effect with the naive estimator")
+    if keep not in KEEP:
+        raise choice_error(SimulationError, "keep", keep, KEEP, "choice")
+    if trace and keep == "summary":
+        raise SimulationError("keep", keep, "traces are per replication: use keep='rows'")
     if trace and estimator == "importance":
         raise SimulationError("estimator", estimator, "traces show sample paths of the real "
                               "measure: use the naive estimator with `trace`")
@@ -429,7 +451,6 @@ def simulate(
     check_simulation(scenario, [n for n in names if not plans or n not in plans],
                      int(rule.max if rule.sequential else rule.count or 0),
                      "max_replications" if rule.sequential else "replications")
-    sink = MemorySink()
     with open_backend("loky", n_jobs) as be:
         t_plan = time.perf_counter()
         chosen, works = _works(scenario, names, plans, seed, eng, link, per_order, cycle_method,
@@ -440,15 +461,27 @@ def simulate(
                                 rule.first_checkpoint(), rule.confidence, tilt)
         jobs = [Job(name, 0, w, estimator=sampling[name].estimator, tilt=sampling[name].tilt)
                 for name, w in works.items()]
+        summary = SummarySink({n: s.task_baselines for n, s in sampling.items()}) \
+            if keep == "summary" else None
+        if summary is not None and link != "mean":  # the link effect's pairs, in the same run
+            jobs += [Job(("mean link", n), 0, _mean_link_work(w), judged=False, link="mean",
+                         engine="vectorized") for n, w in works.items()]
+        sink = summary or MemorySink()
         run_replications(jobs, rule, seed=seed, link=link, engine=eng, backend=be, sink=sink,
                          chunk_size=chunk_size, trace=bool(trace), progress=progress)
-        results = {name: sink.result(name) for name in works}
-        effect = None if link == "mean" else _link_effect(works, results, sink, seed, be)
+        if isinstance(sink, MemorySink):
+            results = {name: sink.result(name) for name in works}
+            effect = None if link == "mean" else _link_effect(works, results, sink, seed, be)
     closed = [n for n, w in works.items() if isinstance(w, ClosedLoopWork)]
     label = eng if not closed or eng == "des" else \
         ("des" if len(closed) == len(works) else f"{eng} (plans), des (closed-loop)")
     run = _Run(scenario, chosen, works, sampling, rule, seed, label, link)
-    res = run.result(results, sink, bool(trace), time.perf_counter() - t_start, planning_s)
+    elapsed = time.perf_counter() - t_start
+    if isinstance(sink, SummarySink):
+        res = run.summary_result(sink, elapsed, planning_s)
+        effect = None if link == "mean" else _summary_link_effect(works, sink)
+    else:
+        res = run.result(results, sink, bool(trace), elapsed, planning_s)
     return res if effect is None else dataclasses.replace(res, link_effect=effect)
 
 
@@ -464,10 +497,7 @@ def _link_effect(works: dict[str, Work], results: dict[str, ChunkResult], sink: 
     naive = SampleEstimator("naive", None)
     rows = []
     for name, work in works.items():
-        mean_work: Work = work.for_engine("vectorized", "mean") \
-            if isinstance(work, OrderPool) else work if isinstance(work, ClosedLoopWork) \
-            else payload(_plan_of(work), "vectorized", "mean")
-        job = Job(name, 0, mean_work)
+        job = Job(name, 0, _mean_link_work(work))
         n = sink.stopped[name][0]
         run_replications([job], Replications(n, None, n, n, n), seed=seed, link="mean",
                          engine="vectorized", backend=backend, sink=ref)
@@ -477,13 +507,35 @@ def _link_effect(works: dict[str, Work], results: dict[str, ChunkResult], sink: 
                         orders=_by_order(r.orders))
         b = PolicyDraws(naive, m.total_aoi, m.log_weight, per_order=per,
                         orders=_by_order(m.orders))
-        d = paired_difference(a, b)
-        base = b.estimate().mean
-        rows.append({"policy": name, "mean_link_mean": base, **paired_record(d),
-                     "diff_percent": 100 * d.mean / base,
-                     "diff_ci_low_percent": 100 * d.ci_low / base,
-                     "diff_ci_high_percent": 100 * d.ci_high / base})
+        rows.append(_link_row(name, paired_difference(a, b), b.estimate().mean))
     return pd.DataFrame(rows)
+
+
+def _summary_link_effect(works: dict[str, Work], sink: SummarySink) -> pd.DataFrame:
+    """:func:`_link_effect` from the pairs accumulated against the mean-link jobs."""
+    naive = SampleEstimator("naive", None)
+    rows = []
+    for name, work in works.items():
+        per = work.per_order if isinstance(work, OrderPool) else None
+        ref = ("mean link", name)
+        a = PolicySummary(naive, sink.summaries[name], per_order=per, pairs=sink.pairs_of(name))
+        b = PolicySummary(naive, sink.summaries[ref], per_order=per)
+        rows.append(_link_row(name, a.difference(b, ref), b.estimate().mean))
+    return pd.DataFrame(rows)
+
+
+def _link_row(name: str, d: Any, base: float) -> dict[str, Any]:
+    return {"policy": name, "mean_link_mean": base, **paired_record(d),
+            "diff_percent": 100 * d.mean / base, "diff_ci_low_percent": 100 * d.ci_low / base,
+            "diff_ci_high_percent": 100 * d.ci_high / base}
+
+
+def _mean_link_work(work: Work) -> Work:
+    """The same plan (or orders) under the mean link, for the vectorized engine."""
+    if isinstance(work, OrderPool):
+        return work.for_engine("vectorized", "mean")
+    return work if isinstance(work, ClosedLoopWork) \
+        else payload(_plan_of(work), "vectorized", "mean")
 
 
 def _plan_of(work: Work) -> Plan:
@@ -516,26 +568,45 @@ class _Run:
 
     def result(self, results: dict[str, ChunkResult], sink: MemorySink, trace: bool,
                runtime_s: float, planning_s: float) -> SimulationResult:
-        draws = {n: self.draws(n, r) for n, r in results.items()}
+        draws: dict[str, Tables] = {n: self.draws(n, r) for n, r in results.items()}
+        traces = {n: r.traces or () for n, r in results.items()} if trace else None
+        orders = {n: r.orders for n, r in results.items() if r.orders is not None}
+        per_order = {n: s.per_order for n, s in self.sampling.items()}
+        table = replications_table(results, self.scenario.task_names, per_order)
+        return self.tables(draws, sink.stopped, table, traces, orders, runtime_s, planning_s)
+
+    def summary_result(self, sink: SummarySink, runtime_s: float, planning_s: float
+                       ) -> SimulationResult:
+        draws: dict[str, Tables] = {}
+        for n in self.works:
+            s = self.sampling[n]
+            draws[n] = PolicySummary(s.estimator, sink.summaries[n], s.task_baselines,
+                                     s.per_order, sink.orders.get(n), sink.pairs_of(n))
+        orders = {n: tuple(o[k] for k in sorted(o)) for n, o in sink.orders.items()
+                  if n in self.works}
+        res = self.tables(draws, sink.stopped, replications_table({}, self.scenario.task_names),
+                          None, orders, runtime_s, planning_s)
+        return dataclasses.replace(res, keep="summary")
+
+    def tables(self, draws: dict[str, Tables], stopped: Mapping[Any, tuple[int, bool]],
+               table: pd.DataFrame, traces: dict[str, tuple[Trace, ...]] | None,
+               orders: dict[str, tuple[OrderInfo, ...]], runtime_s: float, planning_s: float
+               ) -> SimulationResult:
         expected = {n: None if draws[n].pooled or n not in self.plans
                     else expectation(self.plans[n]) for n in draws}
-        summary = pd.DataFrame([summary_row(n, d, expected[n], sink.stopped[n][1])
+        summary = pd.DataFrame([summary_row(n, d, expected[n], stopped[n][1])
                                 for n, d in draws.items()])
         names = self.scenario.task_names
         task_summary = pd.DataFrame([row for n, d in draws.items()
                                      for row in task_summary_rows(n, d, names, expected[n])])
         paired = pd.DataFrame(paired_rows(draws), columns=PAIRED_COLUMNS)
-        traces = {n: r.traces or () for n, r in results.items()} if trace else None
-        orders = {n: r.orders for n, r in results.items() if r.orders is not None}
         meta = output.run_metadata(
             self.scenario, seed=self.seed, engine=self.engine, link=self.link,
             policies=list(self.works), replications=self.rule.record(),
             plans={n: self._plan_record(n, orders.get(n)) for n in self.works})
-        per_order = {n: s.per_order for n, s in self.sampling.items()}
-        return SimulationResult(replications_table(results, names, per_order), summary,
-                                task_summary, paired, self.plans, self.seed, self.engine,
-                                self.link, self.rule, traces, runtime_s, planning_s, meta,
-                                orders=orders)
+        return SimulationResult(table, summary, task_summary, paired, self.plans, self.seed,
+                                self.engine, self.link, self.rule, traces, runtime_s,
+                                planning_s, meta, orders=orders)
 
     def _plan_record(self, name: str, orders: tuple[OrderInfo, ...] | None) -> dict[str, Any]:
         w = self.works[name]

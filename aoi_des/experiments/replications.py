@@ -52,6 +52,8 @@ from aoi_des.errors import AoiDesError
 from aoi_des.experiments.backends import Backend
 from aoi_des.experiments.estimators import Draws, SampleEstimator
 from aoi_des.experiments.stats import Estimate, Replications
+from aoi_des.experiments.summary import Quantity
+from aoi_des.experiments.summary import estimate as summary_estimate
 
 __all__ = ["PILOT", "SERIAL_BELOW_S", "DriverRecord", "Job", "Sink", "contiguous",
            "error_text", "run_replications"]
@@ -89,6 +91,11 @@ class Job:
         Importance sampling of the failed updates (with ``estimator.name ==
         "importance"``): the plan's tilt, or for a pool the target of the
         tilt of each order.
+    judged : bool
+        Whether the stopping rule judges the job (False: it only follows its
+        group's checkpoints, as the mean-link reference of a stochastic link).
+    link, engine : str, optional
+        The job's own link model and engine (default: the run's).
     """
 
     key: Hashable
@@ -99,14 +106,19 @@ class Job:
     tilt: Tilt | float | None = None
     seconds_per_replication: float | None = None
     failed: bool = False
+    judged: bool = True
+    link: str | None = None
+    engine: str | None = None
 
     @property
     def per_order(self) -> int | None:
         """Replications per order of a pool (None for a plan)."""
         return self.work.per_order if isinstance(self.work, OrderPool) else None
 
-    def estimate(self, draws: Draws) -> Estimate:
-        """The estimate of the job's mean total AoI from its :class:`Draws`."""
+    def estimate(self, draws: Draws | Quantity) -> Estimate:
+        """The estimate of the job's mean total AoI from its :class:`Draws` or accumulators."""
+        if isinstance(draws, Quantity):
+            return summary_estimate(self.estimator, draws)
         return self.estimator.estimate(draws)
 
     def prefix(self) -> int:
@@ -126,8 +138,9 @@ class Sink(Protocol):
     def add(self, job: Job, chunk: ChunkResult) -> None:
         """Keep one chunk of records."""
 
-    def samples(self, job: Job, stop: int) -> Draws:
-        """Total AoI [slots], log-weight (and a pool's clusters) of replications ``0..stop-1``."""
+    def samples(self, job: Job, stop: int) -> Draws | Quantity:
+        """Total AoI [slots], log-weight (and a pool's clusters) of replications ``0..stop-1``,
+        or their accumulators (:mod:`aoi_des.experiments.summary`)."""
 
     def finish(self, jobs: Sequence[Job], replications: int, target_met: bool) -> None:
         """The group of ``jobs`` stopped at ``replications``."""
@@ -236,7 +249,7 @@ class _Driver:
 
     def _estimates_at(self, jobs: Sequence[Job]) -> Callable[[int], list[Estimate]]:
         def at(c: int) -> list[Estimate]:
-            return [j.estimate(self.sink.samples(j, c)) for j in jobs]
+            return [j.estimate(self.sink.samples(j, c)) for j in jobs if j.judged]
         return at
 
     def _missing(self, job: Job, target: int) -> list[int]:
@@ -271,13 +284,13 @@ class _Driver:
                 continue
             # A closed-loop policy runs in SimPy whatever the run's engine.
             size = PILOT["des"] if isinstance(job.work, ClosedLoopWork) \
-                else PILOT.get(self.engine, PILOT["des"])
+                else PILOT.get(job.engine or self.engine, PILOT["des"])
             a, b = _runs(missing)[0]
             m = job.per_order
             # A pool's pilot is the rest of one order (its planning included).
             b = min(b, a + size) if m is None else min(b, (a // m + 1) * m)
-            out = _chunk_task(job.key, job.work, self.seed, a, b, self.link, self.engine,
-                              self.trace, job.tilt)
+            out = _chunk_task(job.key, job.work, self.seed, a, b, job.link or self.link,
+                              job.engine or self.engine, self.trace, job.tilt)
             self._accept(job, *out[1:])
 
     def _tasks(self, work: list[tuple[Job, int]]) -> tuple[list[tuple[Job, int, int]], float]:
@@ -309,6 +322,9 @@ class _Driver:
                 cuts = [a, *range((a // size + 1) * size, b, size), b] if per is not None \
                     else [*range(a, b, size), b]
                 tasks.extend((job, s, e) for s, e in itertools.pairwise(cuts))
+        # In index order (stable: jobs in order at one start), so that the jobs
+        # of a group progress together: a summary sink pairs their indices.
+        tasks.sort(key=lambda t: t[1])
         return tasks, seconds
 
     def round(self) -> None:
@@ -320,8 +336,8 @@ class _Driver:
         serial = self.backend.name == "loky" and self.chunk_size is None \
             and seconds < SERIAL_BELOW_S
         jobs = {j.key: j for j, _, _ in tasks}
-        calls = [(j.key, j.work, self.seed, a, b, self.link, self.engine, self.trace, j.tilt)
-                 for j, a, b in tasks]
+        calls = [(j.key, j.work, self.seed, a, b, j.link or self.link, j.engine or self.engine,
+                  self.trace, j.tilt) for j, a, b in tasks]
         results = (_chunk_task(*c) for c in calls) if serial else \
             self.backend.map(_chunk_task, calls)
         for key, a, b, res, elapsed, err in results:

@@ -41,6 +41,7 @@ Paired differences (``paired``, ``campaign paired``)
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -54,12 +55,15 @@ from aoi_des.engines.chunk import ChunkResult
 from aoi_des.engines.records import OrderInfo
 from aoi_des.errors import SimulationError
 from aoi_des.experiments.estimators import Draws, SampleEstimator, pool_draws
-from aoi_des.experiments.stats import Estimate
+from aoi_des.experiments.stats import Estimate, means_estimate
+from aoi_des.experiments.summary import JobSummary, Quantity
+from aoi_des.experiments.summary import difference as summary_difference
+from aoi_des.experiments.summary import estimate as summary_estimate
 from aoi_des.planning.expected import expected_total_aoi
 from aoi_des.planning.schedule import Plan
 
 __all__ = ["PAIRED_COLUMNS", "STAT_COLUMNS", "SUMMARY_COLUMNS", "Expectation", "PolicyDraws",
-           "expectation", "paired_difference", "paired_rows", "pool_expectation",
+           "PolicySummary", "expectation", "paired_difference", "paired_rows", "pool_expectation",
            "replications_table", "summary_row", "task_columns", "task_summary_rows"]
 
 STAT_COLUMNS = ["replications", "mean", "std", "se", "ci_low", "ci_high", "half_width",
@@ -214,6 +218,100 @@ class PolicyDraws:
         return float(e.deviation_se(0.0))
 
 
+@dataclass(frozen=True)
+class PolicySummary:
+    """One policy's accumulators at one point (summary mode), as the tables need them.
+
+    The interface of :class:`PolicyDraws`, computed from the accumulators of
+    :mod:`aoi_des.experiments.summary` instead of per-replication rows.
+
+    Attributes
+    ----------
+    estimator : SampleEstimator
+    summary : JobSummary
+        The total's and each task's accumulators.
+    task_baselines : tuple of float, optional
+    per_order : int, optional
+    orders : dict of int to OrderInfo, optional
+    pairs : dict of str to Quantity
+        The paired differences ``this - other`` by the other policy.
+    """
+
+    estimator: SampleEstimator
+    summary: JobSummary
+    task_baselines: tuple[float, ...] | None = None
+    per_order: int | None = None
+    orders: Mapping[int, OrderInfo] | None = None
+    pairs: Mapping[Any, Quantity] = dataclasses.field(default_factory=dict)
+
+    @property
+    def pooled(self) -> bool:
+        return self.per_order is not None
+
+    @property
+    def n(self) -> int:
+        return self.summary.n
+
+    def quantity(self, task: int | None = None) -> Quantity:
+        return self.summary.total if task is None else self.summary.tasks[task]
+
+    def estimator_of(self, task: int | None) -> SampleEstimator:
+        if task is None or self.pooled:
+            return self.estimator
+        return self.estimator.with_baseline(None if self.task_baselines is None
+                                            else float(self.task_baselines[task]))
+
+    def estimate(self, task: int | None = None) -> Estimate:
+        """The estimate of the mean total (or task total) AoI [slots]."""
+        return summary_estimate(self.estimator_of(task), self.quantity(task))
+
+    def expectation(self) -> Expectation | None:
+        """A pool's expectation over the orders of its replications (None for a plan)."""
+        if not self.pooled or not self.n:
+            return None
+        k = (self.n - 1) // int(self.per_order or 1) + 1
+        infos = [(self.orders or {}).get(i) for i in range(k)]
+        return pool_expectation([o for o in infos if o is not None]) \
+            if all(o is not None for o in infos) else None
+
+    def deviation(self, est: Estimate, expected: Expectation | None, which: str,
+                  task: int | None = None) -> float:
+        """``(mean - expected) / se``: for a pool, paired with each order's own value."""
+        value = _expected_value(expected, which, task)
+        if value is None or not math.isfinite(value) or est.n < 2:
+            return math.nan
+        if not self.pooled or expected is None or expected.by_order is None:
+            return float(est.deviation_se(value))
+        per = expected.by_order[which] if task is None \
+            else expected.by_order[f"{which}_task"][:, task]
+        q = self.quantity(task)
+        means = q.order_means() + q.shift
+        e = means_estimate(means - per[:means.size], q.n, self.estimator.confidence)
+        return float(e.deviation_se(0.0))
+
+    def difference(self, other: PolicySummary, name: Any) -> Estimate:
+        """``E[this] - E[other]`` from the accumulated pairs (``name``: the other's key)."""
+        if self.pooled and other.pooled and self.per_order != other.per_order:
+            raise SimulationError("replications_per_order", (self.per_order, other.per_order),
+                                  "paired pools need the same replications per order")
+        if self.estimator.name != other.estimator.name:
+            raise SimulationError("estimator", f"{self.estimator.name}/{other.estimator.name}",
+                                  "paired replications must be sampled under one estimator")
+        return summary_difference(self.estimator, self.pairs.get(name, Quantity()))
+
+
+def _expected_value(expected: Expectation | None, which: str, task: int | None
+                    ) -> float | None:
+    if expected is None:
+        return None
+    return getattr(expected, which) if task is None \
+        else float(getattr(expected, f"{which}_task")[task])
+
+
+Tables = PolicyDraws | PolicySummary
+"""What the table functions read: one policy's rows or its accumulators."""
+
+
 def replications_table(results: Mapping[str, ChunkResult], task_names: Sequence[str],
                        per_order: Mapping[str, int | None] | None = None) -> pd.DataFrame:
     """One row per replication and policy (columns in the module docstring).
@@ -260,7 +358,7 @@ def _expected_columns(expected: Expectation | None) -> dict[str, Any]:
             "expected_approx_se": math.nan if expected is None else expected.approx_se}
 
 
-def summary_row(policy: str, draws: PolicyDraws, expected: Expectation | None,
+def summary_row(policy: str, draws: Tables, expected: Expectation | None,
                 target_met: bool | None = None) -> dict[str, Any]:
     """The summary row of one policy from its replications (total AoI [slots]).
 
@@ -274,7 +372,7 @@ def summary_row(policy: str, draws: PolicyDraws, expected: Expectation | None,
             "dev_approx_se": draws.deviation(est, expected, "approx")}
 
 
-def task_summary_rows(policy: str, draws: PolicyDraws, task_names: Sequence[str],
+def task_summary_rows(policy: str, draws: Tables, task_names: Sequence[str],
                       expected: Expectation | None) -> list[dict[str, Any]]:
     """One row per task of one policy from its (n, N) per-task totals [slots]."""
     expected = draws.expectation() or expected if draws.pooled else expected
@@ -298,12 +396,18 @@ def paired_record(d: Estimate) -> dict[str, Any]:
             "estimator": d.estimator, "diff_orders": d.clusters}
 
 
-def paired_difference(a: PolicyDraws, b: PolicyDraws) -> Estimate:
+def paired_difference(a: Tables, b: Tables, name: Any = None) -> Estimate:
     """``E[a] - E[b]`` from the common replication indices (clustered by a pool's orders).
 
     Two pools cluster on their shared order index ``r // m`` (the same
-    ``m``): the pair of orders of one index is one cluster.
+    ``m``): the pair of orders of one index is one cluster. Accumulators
+    (:class:`PolicySummary`) give the pair accumulated under ``b``'s key ``name``.
     """
+    if isinstance(a, PolicySummary) or isinstance(b, PolicySummary):
+        if not (isinstance(a, PolicySummary) and isinstance(b, PolicySummary)):
+            raise SimulationError("draws", type(b).__name__, "pairs rows with rows, "
+                                  "accumulators with accumulators")
+        return a.difference(b, name)
     n = min(len(a.total), len(b.total))
     da, db = a.draws(), b.draws()
     if a.pooled and b.pooled and a.per_order != b.per_order:
@@ -315,12 +419,12 @@ def paired_difference(a: PolicyDraws, b: PolicyDraws) -> Estimate:
                                   cluster=None if cluster is None else cluster[:n])
 
 
-def paired_rows(draws: Mapping[str, PolicyDraws]) -> list[dict[str, Any]]:
+def paired_rows(draws: Mapping[str, Tables]) -> list[dict[str, Any]]:
     """Every pair of policies ``(a, b)``, ``a`` before ``b`` in the given order."""
     names = list(draws)
     out = []
     for i, a in enumerate(names):
         for b in names[i + 1:]:
-            d = paired_difference(draws[a], draws[b])
+            d = paired_difference(draws[a], draws[b], b)
             out.append({"policy_a": a, "policy_b": b, **paired_record(d)})
     return out

@@ -49,8 +49,8 @@ from scipy.special import stdtrit
 
 from aoi_des.errors import SimulationError
 
-__all__ = ["Estimate", "Replications", "cluster_estimate", "estimate", "paired_difference",
-           "t_quantile"]
+__all__ = ["Estimate", "Replications", "cluster_estimate", "estimate", "means_estimate",
+           "moments_estimate", "paired_difference", "t_quantile"]
 
 #: Growth factor on the projected need at a failed checkpoint (overshoot a little
 #: rather than stop at many checkpoints).
@@ -168,15 +168,26 @@ def estimate(values: Any, confidence: float = 0.95) -> Estimate:
     confidence = _check_confidence(confidence)
     x = np.asarray(values, dtype=np.float64).reshape(-1)
     n = int(x.size)
+    mean = float(np.mean(x)) if n else math.nan
+    std = float(np.std(x, ddof=1)) if n >= 2 else math.nan
+    return moments_estimate(n, mean, std, confidence)
+
+
+def moments_estimate(n: int, mean: float, std: float, confidence: float = 0.95) -> Estimate:
+    """The :func:`estimate` of a sample known by its size, mean and standard deviation.
+
+    The summary mode (:mod:`aoi_des.experiments.summary`) keeps only these
+    moments; the branches (no replication, one, all equal) are those of
+    :func:`estimate`.
+    """
+    confidence = _check_confidence(confidence)
     nan = math.nan
     if n == 0:
         return Estimate(0, nan, nan, nan, nan, nan, nan, confidence, reliable=False,
                         note="no replication")
-    mean = float(np.mean(x))
     if n < 2:
         return Estimate(n, mean, nan, nan, nan, nan, nan, confidence, reliable=False,
                         note="one replication: no interval")
-    std = float(np.std(x, ddof=1))
     se = std / math.sqrt(n)
     if std == 0.0:
         return Estimate(n, mean, std, se, nan, nan, nan, confidence, reliable=False,
@@ -210,11 +221,16 @@ def cluster_estimate(values: Any, cluster: Any, confidence: float = 0.95) -> Est
         raise SimulationError("cluster", g.shape, f"must have the shape of values, {x.shape}")
     if x.size == 0:
         return dataclasses.replace(estimate(x, confidence), clusters=0)
-    ids, inv = np.unique(g, return_inverse=True)
-    means = np.bincount(inv, weights=x) / np.bincount(inv)
+    _, inv = np.unique(g, return_inverse=True)
+    return means_estimate(np.bincount(inv, weights=x) / np.bincount(inv), int(x.size),
+                          confidence)
+
+
+def means_estimate(means: Any, n: int, confidence: float = 0.95) -> Estimate:
+    """The :func:`cluster_estimate` of ``n`` replications known by their ``K`` group means."""
     e = estimate(means, confidence)
     note = e.note.replace("replication", "order") if e.note else ""
-    return dataclasses.replace(e, n=int(x.size), clusters=int(ids.size), note=note)
+    return dataclasses.replace(e, n=int(n), clusters=int(np.size(means)), note=note)
 
 
 def paired_difference(a: Any, b: Any, confidence: float = 0.95) -> Estimate:

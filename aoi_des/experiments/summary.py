@@ -1,0 +1,360 @@
+"""Streaming accumulators of replications: the summary mode.
+
+In summary mode a run keeps, instead of one row per replication, the
+accumulators its estimates are computed from; memory and store size are
+then independent of the replication count. The estimates are those of the
+rows (:mod:`aoi_des.experiments.estimators`), to rounding:
+
+* a plan's quantity (the total AoI, or one task's): the count, mean and
+  second central moment of its estimator scores (naive: ``X``; importance
+  sampling: ``W (X - X0)``, with ``X0`` added back) -- the t-interval needs
+  nothing else;
+* a randomized policy's quantity: per order ``k``, the count and sum of the
+  scores; its interval is the t-interval over the order means with ``K - 1``
+  degrees of freedom (:func:`~aoi_des.experiments.stats.means_estimate`),
+  and ``K`` is small (one plan per order);
+* the diagnostics: ``events`` (replications whose value differs from the
+  all-success one) and, for importance sampling, ``sum w`` and ``sum w^2``
+  over them (the effective sample size);
+* per pair of jobs of one group (the policies of one point, which share
+  replication indices: common random numbers) the same moments of the
+  paired difference of their scores.
+
+Numerics
+--------
+Totals are about 1e9 slots with standard deviations about 1e5, so naive
+sums of squares would lose most digits. Integer scores (naive sampling:
+every total is an integer) are accumulated *exactly*, as Python integers
+(:class:`IntMoments`: ``sum x`` and ``sum x^2``, each chunk's squares taken
+about its first value in int64 without overflow); their mean and variance
+are then correctly rounded, and independent of how the replications were
+cut into chunks or in which order the chunks arrived. Floating scores
+(importance sampling) are accumulated as ``(n, mean, M2)`` per chunk (two
+passes within the chunk) and merged with the pairwise update of Chan,
+Golub and LeVeque (:class:`FloatMoments`); they agree with the rows to
+about 1e-15 relative, and may differ in the last bits between two runs
+whose chunks arrived in another order. A paired difference is accumulated
+as the moments of the difference itself, not from cross-products of the
+two policies' sums: with common random numbers the pair is highly
+correlated, and ``M2_a + M2_b - 2 C_ab`` would cancel.
+
+Checkpoints
+-----------
+The sequential stopping rule asks for the estimate from replications
+``0..c-1`` at each checkpoint ``c``. The driver cuts chunks below the
+current checkpoint only and judges it once every replication below it is
+done, so at that moment a job's running accumulators hold exactly
+``0..c-1``; :class:`~aoi_des.experiments.sink.SummarySink` checks that they do.
+
+References
+----------
+.. [1] T. F. Chan, G. H. Golub and R. J. LeVeque, "Algorithms for computing
+   the sample variance: analysis and recommendations", The American
+   Statistician 37(3), 1983, eq. (2.1b).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from aoi_des.engines.chunk import ChunkResult
+from aoi_des.engines.records import OrderInfo
+from aoi_des.experiments.estimators import SampleEstimator, _flag, _score
+from aoi_des.experiments.stats import Estimate, means_estimate, moments_estimate
+
+__all__ = ["FloatMoments", "IntMoments", "JobSummary", "Quantity", "difference", "estimate",
+           "interval", "job_summary", "quantity"]
+
+#: Squares in one int64 dot product stay below this (no overflow).
+_INT64_SAFE = 2**62
+
+
+def _exact_sum_of_squares(d: NDArray[np.int64]) -> int:
+    """``sum d^2`` exactly (int64 dot products in blocks that cannot overflow)."""
+    if d.size == 0:
+        return 0
+    m = int(np.abs(d).max())
+    if m == 0:
+        return 0
+    if m >= 2**31:
+        return sum(v * v for v in d.tolist())
+    per = max(1, _INT64_SAFE // (m * m))
+    return sum(int(np.dot(d[i:i + per], d[i:i + per])) for i in range(0, d.size, per))
+
+
+@dataclass
+class IntMoments:
+    """Exact ``n``, ``sum x`` and ``sum x^2`` of integer values (Python integers)."""
+
+    n: int = 0
+    s1: int = 0
+    s2: int = 0
+
+    @classmethod
+    def of(cls, x: NDArray[Any]) -> IntMoments:
+        x = np.asarray(x, dtype=np.int64).reshape(-1)
+        if x.size == 0:
+            return cls()
+        c = int(x[0])
+        d = x - np.int64(c)
+        n = int(d.size)
+        span = int(np.abs(d).max())
+        sd = int(d.sum()) if n * span < 2**63 else sum(d.tolist())
+        sd2 = _exact_sum_of_squares(d)
+        return cls(n, sd + n * c, sd2 + 2 * c * sd + n * c * c)
+
+    def merge(self, other: IntMoments | FloatMoments) -> IntMoments | FloatMoments:
+        if isinstance(other, FloatMoments):
+            return self.to_float().merge(other)
+        return IntMoments(self.n + other.n, self.s1 + other.s1, self.s2 + other.s2)
+
+    def to_float(self) -> FloatMoments:
+        return FloatMoments(self.n, self.mean, self.m2)
+
+    @property
+    def mean(self) -> float:
+        return self.s1 / self.n if self.n else math.nan
+
+    @property
+    def m2(self) -> float:
+        """``sum (x - mean)^2``, correctly rounded."""
+        return (self.n * self.s2 - self.s1 * self.s1) / self.n if self.n else math.nan
+
+    @property
+    def std(self) -> float:
+        if self.n < 2:
+            return math.nan
+        return math.sqrt((self.n * self.s2 - self.s1 * self.s1) / (self.n * (self.n - 1)))
+
+
+@dataclass
+class FloatMoments:
+    """``n``, mean and ``M2 = sum (x - mean)^2`` of floating values (Chan et al.'s merge)."""
+
+    n: int = 0
+    mean: float = math.nan
+    m2: float = 0.0
+
+    @classmethod
+    def of(cls, y: NDArray[Any]) -> FloatMoments:
+        y = np.asarray(y, dtype=np.float64).reshape(-1)
+        if y.size == 0:
+            return cls()
+        mean = float(np.mean(y))
+        return cls(int(y.size), mean, float(np.sum(np.square(y - mean))))
+
+    def merge(self, other: IntMoments | FloatMoments) -> FloatMoments:
+        o = other.to_float() if isinstance(other, IntMoments) else other
+        if o.n == 0:
+            return dataclasses.replace(self)
+        if self.n == 0:
+            return dataclasses.replace(o)
+        n = self.n + o.n
+        delta = o.mean - self.mean
+        return FloatMoments(n, self.mean + delta * (o.n / n),
+                            self.m2 + o.m2 + delta * delta * (self.n * o.n / n))
+
+    def to_float(self) -> FloatMoments:
+        return self
+
+    @property
+    def std(self) -> float:
+        return math.sqrt(self.m2 / (self.n - 1)) if self.n >= 2 else math.nan
+
+
+def _moments(y: NDArray[Any]) -> IntMoments | FloatMoments:
+    return IntMoments.of(y) if y.dtype.kind in "iu" else FloatMoments.of(y)
+
+
+def _order_sums(y: NDArray[Any], cluster: NDArray[np.int64]) -> dict[int, list[Any]]:
+    """Per order: ``[count, sum]`` of the scores (exact for integers); ``cluster`` sorted."""
+    ids, start, counts = np.unique(cluster, return_index=True, return_counts=True)
+    if y.dtype.kind in "iu":
+        sums: list[Any] = [int(s) for s in np.add.reduceat(y.astype(np.int64), start)]
+    else:  # sequential sums, as numpy.bincount in the rows' cluster_estimate
+        sums = np.bincount(cluster - cluster[0], weights=y)[ids - cluster[0]].tolist()
+    return {int(k): [int(c), s] for k, c, s in zip(ids, counts, sums, strict=True)}
+
+
+@dataclass
+class Quantity:
+    """Accumulators of one quantity's estimator scores over some replications.
+
+    Attributes
+    ----------
+    n : int
+        Replications.
+    moments : IntMoments or FloatMoments or None
+        Of the scores (a plan; None for a randomized policy).
+    orders : dict of int to [count, sum], or None
+        Per order, of the scores (a randomized policy; None for a plan).
+    shift : float
+        Added back to the mean and the interval (``X0`` of importance sampling).
+    events : int or None
+        Replications whose value differs from the all-success value (None: unknown).
+    weight_sum, weight_square_sum : float
+        ``sum w`` and ``sum w^2`` over the events (importance sampling).
+    """
+
+    n: int = 0
+    moments: IntMoments | FloatMoments | None = None
+    orders: dict[int, list[Any]] | None = None
+    shift: float = 0.0
+    events: int | None = None
+    weight_sum: float = 0.0
+    weight_square_sum: float = 0.0
+
+    def merge(self, other: Quantity) -> Quantity:
+        """The accumulators of both sets of replications (disjoint index ranges)."""
+        if other.n == 0:
+            return self
+        if self.n == 0:
+            return other
+        moments = None if self.moments is None or other.moments is None \
+            else self.moments.merge(other.moments)
+        orders = None
+        if self.orders is not None and other.orders is not None:
+            orders = {k: list(v) for k, v in self.orders.items()}
+            for k, (c, s) in other.orders.items():
+                have = orders.setdefault(k, [0, 0])
+                have[0] += c
+                have[1] += s
+        events = None if self.events is None or other.events is None \
+            else self.events + other.events
+        return Quantity(self.n + other.n, moments, orders, self.shift, events,
+                        self.weight_sum + other.weight_sum,
+                        self.weight_square_sum + other.weight_square_sum)
+
+    def order_means(self) -> NDArray[np.float64]:
+        """The orders' mean scores, by increasing order index."""
+        if self.orders is None:
+            raise ValueError("a plan's quantity has no orders")
+        return np.array([s / c for _, (c, s) in sorted(self.orders.items())], dtype=float)
+
+
+def quantity(x: NDArray[Any], log_weight: NDArray[np.float64], baseline: Any, name: str,
+             cluster: NDArray[np.int64] | None = None) -> tuple[Quantity, NDArray[Any]]:
+    """A chunk's :class:`Quantity` of values ``x``, and its per-replication scores.
+
+    The scores, events and weights of
+    :meth:`~aoi_des.experiments.estimators.SampleEstimator.__call__`:
+    ``baseline`` is the all-success value (one, or per replication for a
+    pool; None when unknown); ``cluster`` the order of each replication.
+    """
+    x = np.asarray(x)
+    events = None if baseline is None else int(np.count_nonzero(x != baseline))
+    y, shift = _score(x, log_weight, baseline, name)
+    sw = sw2 = 0.0
+    if name == "importance":
+        w = np.exp(np.asarray(log_weight, dtype=float))[x != baseline]
+        sw, sw2 = float(w.sum()), float(np.square(w).sum())
+    q = scores(y, cluster, shift)
+    return dataclasses.replace(q, events=events, weight_sum=sw, weight_square_sum=sw2), y
+
+
+def scores(y: NDArray[Any], cluster: NDArray[np.int64] | None, shift: float = 0.0) -> Quantity:
+    """The :class:`Quantity` of given scores (a paired difference's, say)."""
+    y = np.asarray(y)
+    if cluster is None:
+        return Quantity(int(y.size), _moments(y), None, shift)
+    return Quantity(int(y.size), None, _order_sums(y, cluster) if y.size else {}, shift)
+
+
+def interval(q: Quantity, confidence: float) -> Estimate:
+    """The t-interval of a quantity (over the order means for a pool), ``shift`` added back."""
+    if q.orders is not None:
+        e = means_estimate(q.order_means(), q.n, confidence)
+    elif q.moments is None or q.n == 0:
+        e = moments_estimate(0, math.nan, math.nan, confidence)
+    else:
+        e = moments_estimate(q.n, float(q.moments.mean), q.moments.std, confidence)
+    if q.shift:
+        e = dataclasses.replace(e, mean=e.mean + q.shift, ci_low=e.ci_low + q.shift,
+                                ci_high=e.ci_high + q.shift)
+    return e
+
+
+def estimate(estimator: SampleEstimator, q: Quantity) -> Estimate:
+    """What ``estimator`` gives on the replications ``q`` accumulates (flags included)."""
+    e = interval(q, estimator.confidence)
+    if estimator.name == "naive":
+        return _flag(dataclasses.replace(e, events=q.events))
+    sw, sw2 = q.weight_sum, q.weight_square_sum
+    ess = sw * sw / sw2 if sw2 > 0 else 0.0
+    return _flag(dataclasses.replace(e, estimator="importance", events=q.events,
+                                     effective_sample_size=ess))
+
+
+def difference(estimator: SampleEstimator, q: Quantity) -> Estimate:
+    """The paired difference's estimate (as :meth:`SampleEstimator.difference`: no flags)."""
+    return dataclasses.replace(interval(q, estimator.confidence), estimator=estimator.name)
+
+
+@dataclass
+class JobSummary:
+    """Accumulators of one job (a plan or an order pool): its total and each task's.
+
+    Attributes
+    ----------
+    total : Quantity
+    tasks : list of Quantity
+    """
+
+    total: Quantity = field(default_factory=Quantity)
+    tasks: list[Quantity] = field(default_factory=list)
+
+    @property
+    def n(self) -> int:
+        return self.total.n
+
+    def merge(self, other: JobSummary) -> JobSummary:
+        if not self.tasks:
+            return other if self.n == 0 else JobSummary(self.total.merge(other.total))
+        return JobSummary(self.total.merge(other.total),
+                          [a.merge(b) for a, b in zip(self.tasks, other.tasks, strict=True)])
+
+
+def _pool_baselines(orders: Mapping[int, OrderInfo], cluster: NDArray[np.int64],
+                    task: int | None) -> NDArray[np.float64] | None:
+    """Per replication its order's all-success value (None unless every order has one)."""
+    k0, k1 = int(cluster[0]), int(cluster[-1])
+    infos = [orders.get(k) for k in range(k0, k1 + 1)]
+    if not all(i is not None and i.baseline is not None for i in infos):
+        return None
+    per = [i.baseline if task is None else i.task_baseline[task]  # type: ignore[union-attr,index]
+           for i in infos]
+    return np.asarray(per, dtype=float)[cluster - k0]
+
+
+def job_summary(chunk: ChunkResult, estimator: SampleEstimator,
+                task_baselines: Sequence[float] | None, per_order: int | None,
+                orders: Mapping[int, OrderInfo] | None = None
+                ) -> tuple[JobSummary, NDArray[Any]]:
+    """A chunk's :class:`JobSummary`, and the scores of its totals (for paired differences).
+
+    ``orders``: a pool's orders by index (those of the chunk at least).
+    """
+    lw = chunk.log_weight
+    if per_order is None:
+        total, y = quantity(chunk.total_aoi, lw, estimator.baseline, estimator.name)
+        tasks = [quantity(chunk.task_aoi[:, k], lw, None if task_baselines is None
+                          else float(task_baselines[k]), estimator.name)[0]
+                 for k in range(chunk.task_aoi.shape[1])]
+        return JobSummary(total, tasks), y
+    if len(chunk) == 0:
+        return JobSummary(), np.zeros(0)
+    cluster = chunk.replication // per_order
+    infos = dict(orders or {})
+    infos.update((o.order, o) for o in (chunk.orders or ()))
+    total, y = quantity(chunk.total_aoi, lw, _pool_baselines(infos, cluster, None),
+                        estimator.name, cluster)
+    tasks = [quantity(chunk.task_aoi[:, k], lw, _pool_baselines(infos, cluster, k),
+                      estimator.name, cluster)[0] for k in range(chunk.task_aoi.shape[1])]
+    return JobSummary(total, tasks), y
