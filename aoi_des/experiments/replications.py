@@ -32,11 +32,12 @@ the results: replication ``r`` depends only on ``(seed, r)``.
 
 from __future__ import annotations
 
+import bisect
 import itertools
 import math
 import time
 import traceback
-from collections.abc import Callable, Hashable, Sequence
+from collections.abc import Callable, Hashable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
@@ -55,7 +56,7 @@ from aoi_des.experiments.stats import Estimate, Replications
 from aoi_des.experiments.summary import Quantity
 from aoi_des.experiments.summary import estimate as summary_estimate
 
-__all__ = ["PILOT", "SERIAL_BELOW_S", "DriverRecord", "Job", "Sink", "contiguous",
+__all__ = ["PILOT", "SERIAL_BELOW_S", "Done", "DriverRecord", "Job", "Sink", "contiguous",
            "error_text", "run_replications"]
 
 #: Pilot chunk sizes [replications] per engine: about 1 ms of work each on the paper scenario.
@@ -67,6 +68,65 @@ CHUNKS_PER_WORKER = 4
 #: Most sensing uniforms one vectorized chunk holds (32 MiB of float64): the
 #: engine's working memory grows with the chunk, not with the run.
 MAX_CHUNK_DRAWS = 2**22
+
+
+class Done:
+    """Replication indices done, as sorted disjoint runs ``[a, b)``.
+
+    Memory grows with the runs (about the chunks out of order), not with
+    the replication count.
+    """
+
+    def __init__(self, indices: Iterable[int] = ()) -> None:
+        idx = sorted(set(indices))
+        self.runs: list[tuple[int, int]] = _runs(idx) if idx else []
+
+    def add(self, start: int, stop: int) -> None:
+        """Mark ``start..stop-1`` done."""
+        if stop <= start:
+            return
+        i = bisect.bisect_left(self.runs, (start, start))
+        if i and self.runs[i - 1][1] >= start:
+            i -= 1
+        j = i
+        while j < len(self.runs) and self.runs[j][0] <= stop:
+            start, stop = min(start, self.runs[j][0]), max(stop, self.runs[j][1])
+            j += 1
+        self.runs[i:j] = [(start, stop)]
+
+    def update(self, indices: Iterable[int]) -> None:
+        """Mark indices done (a ``range`` in one step)."""
+        if isinstance(indices, range) and indices.step == 1:
+            self.add(indices.start, indices.stop)
+            return
+        for i in indices:
+            self.add(i, i + 1)
+
+    def __contains__(self, i: object) -> bool:
+        if not isinstance(i, int):
+            return False
+        k = bisect.bisect_right(self.runs, (i, math.inf)) - 1
+        return k >= 0 and self.runs[k][0] <= i < self.runs[k][1]
+
+    def __len__(self) -> int:
+        return sum(b - a for a, b in self.runs)
+
+    def prefix(self) -> int:
+        """Length of the contiguous prefix ``0..k-1``."""
+        return self.runs[0][1] if self.runs and self.runs[0][0] == 0 else 0
+
+    def missing(self, target: int) -> list[tuple[int, int]]:
+        """The runs of ``0..target-1`` not done."""
+        out, at = [], 0
+        for a, b in self.runs:
+            if a >= target:
+                break
+            if a > at:
+                out.append((at, a))
+            at = max(at, b)
+        if at < target:
+            out.append((at, target))
+        return out
 
 
 @dataclass
@@ -83,7 +143,7 @@ class Job:
     work : Plan, CompiledPlan or OrderPool
         The worker payload (:func:`aoi_des.engines.chunk.payload`, or the
         orders of a randomized policy, :mod:`aoi_des.engines.pool`).
-    done : set of int
+    done : Done or iterable of int
         Replication indices already done (stored by an earlier run).
     estimator : SampleEstimator
         Turns the job's totals into the estimate the stopping rule judges.
@@ -101,7 +161,7 @@ class Job:
     key: Hashable
     group: Hashable
     work: Work
-    done: set[int] = field(default_factory=set)
+    done: Done = field(default_factory=Done)
     estimator: SampleEstimator = field(default_factory=lambda: SampleEstimator("naive", None))
     tilt: Tilt | float | None = None
     seconds_per_replication: float | None = None
@@ -109,6 +169,10 @@ class Job:
     judged: bool = True
     link: str | None = None
     engine: str | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.done, Done):
+            self.done = Done(self.done)
 
     @property
     def per_order(self) -> int | None:
@@ -123,10 +187,7 @@ class Job:
 
     def prefix(self) -> int:
         """Length of the contiguous prefix ``0..k-1`` of done indices."""
-        k = 0
-        while k in self.done:
-            k += 1
-        return k
+        return self.done.prefix()
 
 
 class Sink(Protocol):
@@ -213,13 +274,17 @@ def _runs(sorted_idx: Sequence[int]) -> list[tuple[int, int]]:
     return out
 
 
+def _count(runs: Sequence[tuple[int, int]]) -> int:
+    return sum(b - a for a, b in runs)
+
+
 @dataclass
 class _Group:
     jobs: list[Job]
     target: int
 
     def complete(self) -> bool:
-        return all(all(i in j.done for i in range(self.target)) for j in self.jobs)
+        return all(not j.done.missing(self.target) for j in self.jobs)
 
 
 class _Driver:
@@ -252,8 +317,9 @@ class _Driver:
             return [j.estimate(self.sink.samples(j, c)) for j in jobs if j.judged]
         return at
 
-    def _missing(self, job: Job, target: int) -> list[int]:
-        return [i for i in range(target) if i not in job.done]
+    def _missing(self, job: Job, target: int) -> list[tuple[int, int]]:
+        """The runs ``[a, b)`` of replications below ``target`` still to do."""
+        return job.done.missing(target)
 
     def total_target(self) -> int:
         return sum(g.target * len(g.jobs) for g in self.groups.values())
@@ -265,7 +331,7 @@ class _Driver:
             self.sink.fail(job, start, stop, err or RuntimeError("no result"))
             return
         self.sink.add(job, res)
-        job.done.update(range(start, stop))
+        job.done.add(start, stop)
         n = stop - start
         self.record.replications_run += n
         self.record.chunks += 1
@@ -285,7 +351,7 @@ class _Driver:
             # A closed-loop policy runs in SimPy whatever the run's engine.
             size = PILOT["des"] if isinstance(job.work, ClosedLoopWork) \
                 else PILOT.get(job.engine or self.engine, PILOT["des"])
-            a, b = _runs(missing)[0]
+            a, b = missing[0]
             m = job.per_order
             # A pool's pilot is the rest of one order (its planning included).
             b = min(b, a + size) if m is None else min(b, (a // m + 1) * m)
@@ -296,7 +362,8 @@ class _Driver:
     def _tasks(self, work: list[tuple[Job, int]]) -> tuple[list[tuple[Job, int, int]], float]:
         """Chunks of the missing replications, and the estimated work [s]."""
         missing = {id(j): self._missing(j, t) for j, t in work}
-        seconds = sum(len(missing[id(j)]) * (j.seconds_per_replication or 0.0) for j, _ in work)
+        seconds = sum(_count(missing[id(j)]) * (j.seconds_per_replication or 0.0)
+                      for j, _ in work)
         be = self.backend
         chunk_s = min(be.chunk_target_s, max(be.chunk_min_s,
                                              seconds / (CHUNKS_PER_WORKER * be.workers)))
@@ -318,7 +385,7 @@ class _Driver:
                 # Whole orders per chunk, cut at order boundaries: each order
                 # is planned by one worker.
                 size = per * max(1, round(size / per))
-            for a, b in _runs(m):
+            for a, b in m:
                 cuts = [a, *range((a // size + 1) * size, b, size), b] if per is not None \
                     else [*range(a, b, size), b]
                 tasks.extend((job, s, e) for s, e in itertools.pairwise(cuts))
@@ -364,7 +431,8 @@ class _Driver:
                 self.sink.reserve(grp.jobs, nxt)
         if self.progress is not None:
             self.progress.set_total(self.record.replications_run + sum(
-                len(self._missing(j, g.target)) for g in self.groups.values() for j in g.jobs))
+                _count(self._missing(j, g.target)) for g in self.groups.values()
+                for j in g.jobs))
 
 
 def run_replications(

@@ -41,10 +41,10 @@ from aoi_des.experiments.campaign import Campaign, load_campaign
 from aoi_des.experiments.closed_loop import CLOSED_LOOP, closed_loop_works
 from aoi_des.experiments.estimators import Draws, Sampling, pool_draws, sampling_for
 from aoi_des.experiments.limits import check_campaign
-from aoi_des.experiments.replications import Job, error_text, run_replications
+from aoi_des.experiments.replications import Done, Job, error_text, run_replications
 from aoi_des.experiments.store import CampaignStore, check_file, now, open_for_run, unreadable
 from aoi_des.planning.expected import expected_total_aoi
-from aoi_des.planning.policies import plan
+from aoi_des.planning.policies import plan, plan_many
 from aoi_des.planning.randomized import RANDOMIZED
 from aoi_des.planning.schedule import Plan
 
@@ -89,17 +89,26 @@ def _plan_point(point: int, scenario: Scenario, policies: Sequence[str], seed: i
     of the policy) the store keeps in the ``plans`` table.
     """
     out: PointPlans = []
+    open_loop = [p for p in policies if p not in CLOSED_LOOP]
+    shared: dict[str, list[Plan]] = {}
+    try:  # one call: the policies and orders share their caches (plan_many)
+        shared = plan_many(scenario, open_loop, seed,
+                           orders={p: max(1, n_orders) for p in open_loop if p in RANDOMIZED})
+    except Exception:  # each policy is planned alone below, recording its own error
+        pass
     for policy in policies:
         try:
-            out.append((policy, *_plan_policy(scenario, policy, seed, engine, link,
-                                              per_order, n_orders), None))
+            out.append((policy, *_plan_policy(scenario, policy, seed, engine, link, per_order,
+                                              n_orders, shared.get(policy)), None))
         except Exception as e:  # one bad point never stops the others
             out.append((policy, None, None, error_text(e)))
     return point, out
 
 
 def _plan_policy(scenario: Scenario, policy: str, seed: int, engine: str, link: str,
-                 per_order: int, n_orders: int) -> tuple[Work, dict[str, Any]]:
+                 per_order: int, n_orders: int, planned: list[Plan] | None = None
+                 ) -> tuple[Work, dict[str, Any]]:
+    """One policy's payload and summary; ``planned``: its plans (orders) already made."""
     work: Work
     if policy in CLOSED_LOOP:
         cl = closed_loop_works(scenario, [policy])[policy]
@@ -108,11 +117,13 @@ def _plan_policy(scenario: Scenario, policy: str, seed: int, engine: str, link: 
                     "expected_approx": None, "seed": None}
     if policy in RANDOMIZED:
         pool = OrderPool(scenario, policy, seed, per_order, None, engine, link)
+        for k, pk in enumerate(planned or ()):
+            pool.adopt(k, pk)
         p = pool.plan(0)
         orders = {k: (pool.work(k), pool.info(k)) for k in range(max(1, n_orders))}
         work = pool.with_planned(orders)
     else:
-        p = plan(scenario, policy, seed=seed)
+        p = planned[0] if planned else plan(scenario, policy, seed=seed)
         work = payload(p, engine, link)
     s = plan_summary(p)
     s["expected_exact"] = float(expected_total_aoi(p, "exact"))
@@ -496,7 +507,7 @@ def _jobs(campaign: Campaign, store: CampaignStore, works: dict[tuple[int, str],
     for key, w in works.items():
         s = sampling[key]
         store.set_plan(key[0], key[1], "planned", plan={**summaries[key], "sampling": s.record()})
-        done = set(indices.get(key, np.zeros(0, dtype=np.int64)).tolist())
+        done = Done(indices.get(key, np.zeros(0, dtype=np.int64)).tolist())
         jobs.append(Job(key, key[0], w, done, estimator=s.estimator, tilt=s.tilt))
     return jobs
 
