@@ -24,6 +24,8 @@ def parser(description: str) -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=description)
     ap.add_argument("--quick", action="store_true", help="small, fast version (used by the tests)")
     ap.add_argument("--out", default="out", help="folder for the CSV and PNG files (default out/)")
+    ap.add_argument("--quiet", action="store_true",
+                    help="no progress bars (they go to stderr only when it is a terminal)")
     return ap
 
 
@@ -70,7 +72,8 @@ def campaign_figure(name: str, doc: str, quick_overrides: dict
     ap.add_argument("--jobs", type=int, default=None, help="worker processes (default: all)")
     args = ap.parse_args()
     out = out_dir(args.out)
-    store = campaign_store(name, args.store, out, args.quick, quick_overrides, args.jobs)
+    store = campaign_store(name, args.store, out, args.quick, quick_overrides, args.jobs,
+                           quiet=args.quiet)
     args.store = str(store)
     return args, out, aoi_des.campaign_summary(store), aoi_des.campaign_metadata(store)
 
@@ -93,13 +96,16 @@ def reduction_ci(diff_mean: Any, diff_low: Any, diff_high: Any, reference_mean: 
 
 
 def campaign_store(name: str, store: str | None, out: Path, quick: bool,
-                   quick_overrides: dict, jobs: int | None = None) -> Path:
+                   quick_overrides: dict, jobs: int | None = None, quiet: bool = False
+                   ) -> Path:
     """A store of the campaign: the given one, or one run (resumed) in the output folder.
 
     With ``store`` given and existing, the store is only read (run the
     campaign with ``aoi-des campaign run``). Otherwise the bundled campaign
     ``name`` runs into ``out/<name>.sqlite`` (with ``quick_overrides`` in
     ``--quick`` mode, into ``out/<name>_quick.sqlite``); re-running resumes.
+    The campaign's progress bars go to stderr when it is a terminal, unless
+    ``quiet`` (the scripts' ``--quiet``).
     """
     try:
         if store is not None and Path(store).exists():
@@ -111,7 +117,7 @@ def campaign_store(name: str, store: str | None, out: Path, quick: bool,
             return Path(store)
         path = Path(store) if store else out / f"{name}{'_quick' if quick else ''}.sqlite"
         camp = aoi_des.load_campaign(name, overrides=quick_overrides if quick else None)
-        rec = aoi_des.run_campaign(camp, path, n_jobs=jobs, progress=False)
+        rec = aoi_des.run_campaign(camp, path, n_jobs=jobs, progress=False if quiet else None)
     except aoi_des.AoiDesError as e:
         fail(str(e))
     print(f"campaign {name}: {rec.status}, store {path}")
@@ -149,12 +155,13 @@ def point_units(store: str | Path) -> pd.DataFrame:
 
 def with_ages(df: pd.DataFrame, store: str | Path, columns: Any) -> pd.DataFrame:
     """``df`` (with a ``point`` column) plus ``<column>_age_s`` for each total-AoI column:
-    the mean age of a task in seconds (:func:`aoi_des.mean_age_s`)."""
+    the mean age of a task in seconds (:func:`aoi_des.mean_age_s`), and ``slot_s``."""
     u = df[["point"]].merge(point_units(store), on="point", how="left")
     # mean_age_s is linear: its factor for one total converts every column.
     factor = [aoi_des.mean_age_s(1.0, int(t), int(n), float(s))
               for t, n, s in zip(u["horizon_slots"], u["n_tasks"], u["slot_s"], strict=True)]
     out = df.copy()
+    out["slot_s"] = u["slot_s"].to_numpy(dtype=float)
     for c in columns:
         out[f"{c}_age_s"] = df[c].to_numpy(dtype=float) * factor
     return out

@@ -144,10 +144,11 @@ def main() -> None:
     args = ap.parse_args()
     out = out_dir(args.out)
     t0 = time.perf_counter()
-    store = str(campaign_store(args.campaign, args.store, out, args.quick, QUICK, args.jobs))
+    store = str(campaign_store(args.campaign, args.store, out, args.quick, QUICK, args.jobs,
+                               quiet=args.quiet))
     t1 = time.perf_counter()
     store6 = str(campaign_store("claims_atlas_fig6", args.store6, out, args.quick, QUICK6,
-                                args.jobs))
+                                args.jobs, quiet=args.quiet))
     t2 = time.perf_counter()
     meta = {args.campaign: aoi_des.campaign_metadata(store),
             "claims_atlas_fig6": aoi_des.campaign_metadata(store6)}

@@ -18,6 +18,7 @@ from aoi_des.cli.arguments import (
     seed,
 )
 from aoi_des.cli.output import SET_FLAGS, print_json
+from aoi_des.cli.progress import brute_force_bar, wanted
 from aoi_des.experiments.limits import check_plan
 
 FLAGS = {**SET_FLAGS, "policy": "--policy", "cycle_method": "--cycle-method", "seed": "--seed",
@@ -93,9 +94,12 @@ def cmd_plan(args: argparse.Namespace) -> int:
     names = policy_names(args.policy)
     sc = load(args)
     check_plan(sc, names)
-    plans = {name: plan(sc, name, seed=args.seed, cycle_method=args.cycle_method,
-                        order=args.order)
-             for name in names}
+    # The brute-force optimizer takes minutes: its searches are counted on a bar.
+    brute = (args.cycle_method or sc.planner.cycle_method) == "brute-force"
+    with brute_force_bar(wanted(args.quiet) and brute):
+        plans = {name: plan(sc, name, seed=args.seed, cycle_method=args.cycle_method,
+                            order=args.order)
+                 for name in names}
     records = {name: plan_record(p) for name, p in plans.items()}
     if args.json:
         print_json({"scenario": sc.name, "horizon_slots": sc.horizon_slots,
@@ -122,4 +126,7 @@ def register(sub: Any, add_common: Callable[..., None]) -> None:
                    help="randomized policies: which order of the seed to show, the K-th of "
                         "`aoi-des simulate --seed SEED` (an integer >= 0, default 0)")
     add_cycle_method(p)
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress bar (with --cycle-method brute-force, a bar of the cycle "
+                        "searches goes to stderr when it is a terminal)")
     p.set_defaults(func=cmd_plan, flags=FLAGS)

@@ -18,6 +18,7 @@ from aoi_des.cli.arguments import (
     policy_names,
 )
 from aoi_des.cli.output import SET_FLAGS, print_json
+from aoi_des.cli.progress import brute_force_bar, replication_bar, wanted
 from aoi_des.engines.chunk import ENGINES
 from aoi_des.engines.links import LINK_MODELS as LINKS
 from aoi_des.experiments.estimators import ESTIMATORS
@@ -49,18 +50,31 @@ DESCRIPTION = (
 
 
 def run(args: argparse.Namespace, sc: Scenario) -> SimulationResult:
-    """:func:`aoi_des.simulate` with the command's arguments."""
+    """:func:`aoi_des.simulate` with the command's arguments, with progress bars on a terminal.
+
+    The replications' bar, and the brute-force searches' bar while planning,
+    go to stderr when it is a terminal and ``--quiet`` is not given, once
+    their work has taken about 2 s (:mod:`aoi_des.cli.progress`).
+    """
     names = policy_names(args.policy, closed_loop=True)
     replications = args.replications
     if replications is None and args.precision is None:
         replications = DEFAULT_REPLICATIONS
+    show = wanted(getattr(args, "quiet", False))
+    brute = (args.cycle_method or sc.planner.cycle_method) == "brute-force"
+    with brute_force_bar(show and brute), replication_bar(show) as bar:
+        return _simulate(args, sc, names, replications, bar)
+
+
+def _simulate(args: argparse.Namespace, sc: Scenario, names: list[str],
+              replications: int | None, bar: Any) -> SimulationResult:
     return simulate(
         sc, policy=names, replications=replications, seed=args.seed, n_jobs=args.jobs,
         engine=args.engine, link=args.link, target_rel_halfwidth=args.precision,
         min_replications=args.min_replications, max_replications=args.max_replications,
         chunk_size=args.chunk_size, confidence=args.confidence, batch=args.batch,
         estimator=args.estimator, tilt=args.tilt, cycle_method=args.cycle_method,
-        replications_per_order=args.replications_per_order)
+        replications_per_order=args.replications_per_order, progress=bar)
 
 
 def _interval(low: float, high: float, rel: float, confidence: float) -> str:
@@ -72,6 +86,11 @@ def _interval(low: float, high: float, rel: float, confidence: float) -> str:
     digits = 6 if not rel > 0 else max(6, min(15, math.ceil(-math.log10(rel)) + 2))
     pct = f"{100 * rel:.3f}" if 100 * rel >= 0.001 or rel == 0 else f"{100 * rel:.2g}"
     return f"{100 * confidence:g}% CI [{low:.{digits}g}, {high:.{digits}g}] (+-{pct}%)"
+
+
+def _seconds(t: float) -> str:
+    """A duration [s]: two decimals, or two significant digits below 0.1 s."""
+    return f"{t:.2f}" if t >= 0.1 else f"{t:.2g}"
 
 
 def _se(dev: float) -> str:
@@ -126,7 +145,8 @@ def summary_text(sc: Scenario, res: SimulationResult) -> str:
     slot_s = sc.timing.slot_s
     lines = [f"scenario {sc.name!r}: T = {sc.horizon_slots} slots ({sc.horizon_slots * slot_s:g} "
              f"s), N = {sc.n_tasks} tasks, link {res.link}, engine {res.engine}, seed "
-             f"{res.seed}, {res.runtime_s:.2f} s simulating",
+             f"{res.seed}; {_seconds(res.planning_time_s)} s planning, "
+             f"{_seconds(res.runtime_s)} s simulating",
              "  total AoI: the sum over the T slots and the N tasks of each task's age "
              "[slots]; mean age: total / (N T) slots, shown in seconds"]
     tasks = res.task_summary.set_index(["policy", "task"])["mean"] \
@@ -252,4 +272,8 @@ def register(sub: Any, add_common: Callable[..., None]) -> None:
                         "metadata), or FILE.json; existing files only with --force")
     p.add_argument("--force", action="store_true",
                    help="overwrite the files of --out if they exist (never an SQLite store)")
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress bar (a bar goes to stderr only when it is a terminal "
+                        "and the run takes more than about 2 s; AOI_DES_PROGRESS_DELAY=SECONDS "
+                        "changes the delay)")
     p.set_defaults(func=cmd_simulate, flags=FLAGS)
