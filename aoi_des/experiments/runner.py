@@ -41,7 +41,7 @@ from aoi_des.experiments.campaign import Campaign, load_campaign
 from aoi_des.experiments.closed_loop import CLOSED_LOOP, closed_loop_works
 from aoi_des.experiments.estimators import Draws, Sampling, pool_draws, sampling_for
 from aoi_des.experiments.limits import check_campaign
-from aoi_des.experiments.replications import Done, Job, error_text, run_replications
+from aoi_des.experiments.replications import Job, error_text, run_replications
 from aoi_des.experiments.store import CampaignStore, check_file, now, open_for_run, unreadable
 from aoi_des.planning.expected import expected_total_aoi
 from aoi_des.planning.policies import plan, plan_many
@@ -507,7 +507,7 @@ def _jobs(campaign: Campaign, store: CampaignStore, works: dict[tuple[int, str],
     for key, w in works.items():
         s = sampling[key]
         store.set_plan(key[0], key[1], "planned", plan={**summaries[key], "sampling": s.record()})
-        done = Done(indices.get(key, np.zeros(0, dtype=np.int64)).tolist())
+        done = set(indices.get(key, np.zeros(0, dtype=np.int64)).tolist())
         jobs.append(Job(key, key[0], w, done, estimator=s.estimator, tilt=s.tilt))
     return jobs
 
