@@ -26,7 +26,7 @@ import json
 
 import numpy as np
 import pandas as pd
-from _common import campaign_figure, pyplot, reduction_ci, save_csv, save_png
+from _common import campaign_figure, pyplot, reduction_ci, save_csv, save_png, with_ages
 
 import aoi_des
 from aoi_des.engines.chunk import des_chunk
@@ -218,7 +218,8 @@ def plot(df: pd.DataFrame, paths: pd.DataFrame, out: object, meta: dict) -> None
         s = grid[grid.policy == pol].sort_values(P)
         if not len(s):
             continue
-        ax[0, 0].errorbar(x(s), s["mean"], yerr=[s["mean"] - s["ci_low"], s["ci_high"] - s["mean"]],
+        ax[0, 0].errorbar(x(s), s["mean_age_s"], yerr=[s["mean_age_s"] - s["ci_low_age_s"],
+                                                       s["ci_high_age_s"] - s["mean_age_s"]],
                           fmt="o-", ms=4, capsize=3, lw=1, color=c, label=pol)
         if pol != "dp":
             ax[0, 1].errorbar(x(s), s["vs_dp_pct"], yerr=[s["vs_dp_pct"] - s["vs_dp_ci_low_pct"],
@@ -234,13 +235,14 @@ def plot(df: pd.DataFrame, paths: pd.DataFrame, out: object, meta: dict) -> None
         a.set_xticks([-np.log10(1 - t) for t in ticks], [f"{t:g}" for t in ticks], fontsize=7,
                      rotation=60)
         a.set_xlabel("p_th (axis: -log10(1 - p_th))")
-    ax[0, 0].set(ylabel="total AoI [slots]", title="mean total AoI, 95% CI")
+    ax[0, 0].set(ylabel="mean age of a task [s] (total AoI / (N T))",
+                 title="mean AoI, 95% CI")
     ax[0, 1].axhline(0, color="k", lw=0.8)
     ax[0, 1].set(ylabel="below open-loop dp [%]", title="reduction vs dp, paired 95% CI")
     ax[1, 0].axhline(0, color="k", lw=0.8)
     ax[1, 0].set(xlabel="gamma_th [dB]", ylabel="below open-loop dp [%]",
                  title="reduction vs dp at p_th = 0.9, paired 95% CI")
-    sec = 0.01
+    sec = float(df["slot_s"].iloc[0])  # [s] per slot (one slot length in the campaign)
     t = paths["slot"] * sec
     ax[1, 1].plot(t, paths["dp_total_age"] * sec, lw=1, color=COLOURS["dp"], label="dp")
     ax[1, 1].plot(t, paths["retry_total_age"] * sec, lw=1, color=COLOURS["retry"],
@@ -263,6 +265,7 @@ def main() -> None:
     args, out, df, meta = campaign_figure("feedback", __doc__, QUICK)
     df = df.merge(plan_records(args.store), on=["point", "policy"], how="left")
     df = table(df.sort_values(["point", "policy"]).reset_index(drop=True))
+    df = with_ages(df, args.store, ("mean", "ci_low", "ci_high"))
     save_csv(df, out, "feedback", meta)
     report(df)
     paths, pmeta = sample_paths(args.quick)

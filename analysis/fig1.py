@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 import pandas as pd
-from _common import campaign_figure, pyplot, reduction_ci, save_csv, save_png
+from _common import campaign_figure, pyplot, reduction_ci, save_csv, save_png, with_ages
 
 from aoi_des.experiments.store import open_store
 
@@ -30,6 +30,9 @@ BASELINES = ("greedy", "random", "random-round")
 COLOURS = {"dp": "tab:blue", "greedy": "tab:orange", "random": "tab:red",
            "random-round": "tab:purple"}
 PAPER = {"greedy": 15.0, "random": 40.0}
+# Total-AoI columns also shown as the mean age of a task [s] (the figures' time unit).
+AGE_COLUMNS = ("mean", "ci_low", "ci_high", "expected_exact", "order_exact_q05",
+               "order_exact_q95")
 
 
 def order_spread(store: str, df: pd.DataFrame) -> pd.DataFrame:
@@ -58,10 +61,11 @@ def main() -> None:
     df["reduction_exact_pct"] = 100 * (1 - df["point"].map(
         df[df.policy == "dp"].set_index("point")["expected_exact"]) / df["expected_exact"])
     df = df.merge(order_spread(args.store, df), on=["point", "policy"], how="left")
+    df = with_ages(df, args.store, AGE_COLUMNS)
     save_csv(df, out, "fig1", meta)
     for t, sub in df.groupby(T):
         s = sub.set_index("policy")
-        msg = [f"T = {int(t)} slots ({int(t) / 100:g} s):"]
+        msg = [f"T = {int(t)} slots ({float(seconds(sub).iloc[0]):g} s):"]
         for pol in BASELINES:
             if pol in s.index:
                 r = s.loc[pol]
@@ -84,38 +88,44 @@ def main() -> None:
     plot(df, out, meta)
 
 
+def seconds(df: pd.DataFrame) -> pd.Series:
+    """The horizon T of each row [s]."""
+    return df[T] * df["slot_s"]
+
+
 def plot(df: pd.DataFrame, out: object, meta: dict) -> None:
     plt = pyplot()
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(13, 4.8), gridspec_kw={"width_ratios": [1.15, 1]})
     pols = [p for p in COLOURS if p in set(df.policy)]
     for pol in pols:
         sub = df[df.policy == pol].sort_values(T)
-        x = sub[T] * 0.01
+        x = seconds(sub)
         c = COLOURS[pol]
         pooled = sub["orders"].notna().all()
         if pooled:
-            a1.fill_between(x, sub["order_exact_q05"], sub["order_exact_q95"], color=c,
-                            alpha=0.12, lw=0)
-        a1.plot(x, sub["expected_exact"], "-", lw=1, color=c)
-        err = [sub["mean"] - sub["ci_low"], sub["ci_high"] - sub["mean"]]
-        a1.errorbar(x, sub["mean"], yerr=err, fmt="o", ms=4, capsize=3, color=c, label=pol)
+            a1.fill_between(x, sub["order_exact_q05_age_s"], sub["order_exact_q95_age_s"],
+                            color=c, alpha=0.12, lw=0)
+        a1.plot(x, sub["expected_exact_age_s"], "-", lw=1, color=c)
+        err = [sub["mean_age_s"] - sub["ci_low_age_s"], sub["ci_high_age_s"] - sub["mean_age_s"]]
+        a1.errorbar(x, sub["mean_age_s"], yerr=err, fmt="o", ms=4, capsize=3, color=c,
+                    label=pol)
     a1.plot([], [], "k-", lw=1, label="exact expectation\n(mean over the orders)")
     a1.fill_between([], [], [], color="grey", alpha=0.25, lw=0,
                     label="middle 90% of the sampled\norders' exact expectations")
-    a1.set(xlabel="total time T [s]", ylabel="total AoI [slots]",
-           title="total AoI vs T: simulated mean, 95% CI")
+    a1.set(xlabel="total time T [s]", ylabel="mean age of a task [s] (total AoI / (N T))",
+           title="AoI vs T: simulated mean, 95% CI")
     a1.legend(fontsize=8, loc="upper left")
     width = 9.0
     for i, pol in enumerate(p for p in BASELINES if p in pols):
         sub = df[df.policy == pol].sort_values(T)
-        x = sub[T] * 0.01 + (i - 1) * width
+        x = seconds(sub) + (i - 1) * width
         y = sub["reduction_by_reference_pct"]
         a2.errorbar(x, y, yerr=[y - sub["reduction_ci_low_pct"], sub["reduction_ci_high_pct"] - y],
                     fmt="o-", ms=4, capsize=3, lw=1, color=COLOURS[pol], label=f"vs {pol}")
         if pol in PAPER:
             a2.axhline(PAPER[pol], color=COLOURS[pol], ls="--", lw=0.8)
             a2.annotate(f"paper: {'~' if pol == 'greedy' else '>'}{PAPER[pol]:g}% vs {pol}",
-                        (float(df[T].min()) * 0.01, PAPER[pol]), textcoords="offset points",
+                        (float(seconds(df).min()), PAPER[pol]), textcoords="offset points",
                         xytext=(0, 3), fontsize=8, color=COLOURS[pol])
     top = max(45.0, float(np.nanmax(df["reduction_ci_high_pct"])) + 3)
     a2.set_ylim(0, top if math.isfinite(top) else 45.0)

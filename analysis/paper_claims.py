@@ -198,8 +198,8 @@ def main() -> None:
     fig, ax = plt.subplots(2, 2, figsize=(10, 7.5))
     # Times on the axes in seconds, as in every figure (the CSVs keep slots).
     slot_s = sc.timing.slot_s
-    ax[0, 0].plot(r1["sensing_slots"] * slot_s, r1["average_gain"])
-    ax[0, 0].set(xlabel="sensing time T_s [s]", ylabel="G_avg [slots]",
+    ax[0, 0].plot(r1["sensing_slots"] * slot_s, r1["average_gain"] * slot_s)
+    ax[0, 0].set(xlabel="sensing time T_s [s]", ylabel="G_avg [s] (eq. (13), ages in s)",
                  title="Remark 1: one optimum in T_s")
     ax[0, 1].plot(p2["minus_log_one_minus_p_th"], p2["sensing_slots"] * slot_s, "o-")
     ax[0, 1].set(xlabel="-ln(1 - p_th)", ylabel="T_s [s]", title="Proposition 2")

@@ -107,7 +107,10 @@ def resolve(p_th: float, seed: int, jobs: int, confidence: float) -> tuple[dict,
            "events": r.events, "effective_sample_size": r.effective_sample_size,
            "reliable": bool(r.reliable),
            "covered": bool(lo <= gap <= hi), "excludes_zero": bool(hi < 0),
-           "runtime_s": res.runtime_s}
+           "runtime_s": res.runtime_s,
+           # totals -> the mean age of a task [s] (the figures' time unit; linear)
+           "age_s_per_total": aoi_des.mean_age_s(1.0, sc.horizon_slots, sc.n_tasks,
+                                                 sc.timing.slot_s)}
     row["resolved"] = row["covered"] and row["excludes_zero"] \
         and row["replications"] <= MAX_REPLICATIONS
     meta = {"sensing.p_th": p_th, "seed": s, "scenario_digest":
@@ -159,9 +162,10 @@ def figure(df: pd.DataFrame) -> Any:
         # approx - X > 0 on log axes: the CI of sim - approx lies below 0, so
         # its bounds map to positive numbers (a symlog axis would flatten the
         # five decades the gap spans).
-        yerr = [sub.ci_high_minus_approx - sub.sim_minus_approx,
-                sub.sim_minus_approx - sub.ci_low_minus_approx]
-        a1.errorbar(xs, -sub.sim_minus_approx, yerr=yerr, fmt=m, color=c, capsize=3,
+        f = sub.age_s_per_total
+        yerr = [f * (sub.ci_high_minus_approx - sub.sim_minus_approx),
+                f * (sub.sim_minus_approx - sub.ci_low_minus_approx)]
+        a1.errorbar(xs, -f * sub.sim_minus_approx, yerr=yerr, fmt=m, color=c, capsize=3,
                     label=f"approx - simulated, {lvl} CI ({est})")
         a2.errorbar(xs, sub.ratio, yerr=[sub.ratio - sub.ratio_ci_low,
                                          sub.ratio_ci_high - sub.ratio],
@@ -170,10 +174,10 @@ def figure(df: pd.DataFrame) -> Any:
     for r in df[~df.resolved].to_dict("records"):
         a2.annotate("not resolved", (r["one_minus_p_th"], r["ratio_ci_high"]), ha="center",
                     va="bottom", fontsize=8, color="r")
-    a1.plot(x, -df.exact_minus_approx, "k-", lw=1, label="approx - exact")
+    a1.plot(x, -df.age_s_per_total * df.exact_minus_approx, "k-", lw=1, label="approx - exact")
     a1.set_xscale("log")
     a1.set_yscale("log")
-    a1.set(xlabel="1 - p_th", ylabel="approx - total AoI [slots], log scale",
+    a1.set(xlabel="1 - p_th", ylabel="approx - AoI, as the mean age of a task [s], log scale",
            title="excess of the P~1 upper bound, log-log\n(sim - approx and exact - approx "
                  "are < 0: plotted negated)")
     a1.legend(fontsize=8)

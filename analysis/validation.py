@@ -10,14 +10,14 @@ Usage: python analysis/validation.py [--store approximation.sqlite] [--quick] [-
 
 from __future__ import annotations
 
-from _common import campaign_figure, pyplot, save_csv, save_png
+from _common import campaign_figure, pyplot, save_csv, save_png, with_ages
 
 QUICK = {"grid.sensing.p_th": [0.5, 0.9, 0.99], "overrides.timing.horizon_slots": 8000,
          "replications.min": 400, "replications.max": 800, "replications.batch": 400}
 
 
 def main() -> None:
-    _, out, df, meta = campaign_figure("approximation", __doc__, QUICK)
+    args, out, df, meta = campaign_figure("approximation", __doc__, QUICK)
     P = "sensing.p_th"
     df = df.sort_values(P)
     df["approx_rel_error_exact_pct"] = 100 * (df.expected_approx - df.expected_exact) \
@@ -26,6 +26,8 @@ def main() -> None:
     # CI of (approx - mean) / mean from the mean's CI (approx is a constant).
     df["approx_rel_error_sim_lo_pct"] = 100 * (df.expected_approx - df.ci_high) / df.ci_high
     df["approx_rel_error_sim_hi_pct"] = 100 * (df.expected_approx - df.ci_low) / df.ci_low
+    # The levels in the figure's time unit: the mean age of a task [s].
+    df = with_ages(df, args.store, ("mean", "half_width", "expected_exact", "expected_approx"))
     save_csv(df, out, "validation", meta)
     for r in df.to_dict("records"):
         print(f"p_th = {r[P]:.4g}: simulated {r['mean']:.6g} [{r['ci_low']:.6g}, "
@@ -38,13 +40,14 @@ def main() -> None:
     plt = pyplot()
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))
     x = 1 - df[P]
-    a1.errorbar(x, df["mean"], yerr=df["half_width"], fmt="o", capsize=3,
+    a1.errorbar(x, df["mean_age_s"], yerr=df["half_width_age_s"], fmt="o", capsize=3,
                 label="simulated (95% CI)")
-    a1.plot(x, df.expected_exact, "-", label="exact expectation")
-    a1.plot(x, df.expected_approx, "--", label="P~1 approximation")
+    a1.plot(x, df.expected_exact_age_s, "-", label="exact expectation")
+    a1.plot(x, df.expected_approx_age_s, "--", label="P~1 approximation")
     a1.set_xscale("log")
     a1.invert_xaxis()
-    a1.set(xlabel="1 - p_th", ylabel="total AoI [slots]", title="exact vs approx vs simulated")
+    a1.set(xlabel="1 - p_th", ylabel="mean age of a task [s] (total AoI / (N T))",
+           title="exact vs approx vs simulated")
     a1.legend(fontsize=8)
     yerr = [df.approx_rel_error_sim_pct - df.approx_rel_error_sim_lo_pct,
             df.approx_rel_error_sim_hi_pct - df.approx_rel_error_sim_pct]
