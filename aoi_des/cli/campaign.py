@@ -12,7 +12,10 @@
     aoi-des campaign checkpoint --store PATH [--json]
 
 A thin layer over :func:`aoi_des.load_campaign`, :func:`aoi_des.run_campaign` and
-the store reports (:func:`aoi_des.campaign_status`, ...).
+the store reports (:func:`aoi_des.campaign_status`, ...). ``campaign run`` exits
+with status 3 (:data:`~aoi_des.cli.main.EXIT_PARTIAL`) when the run ends
+``partial`` (a point or policy failed; the others are stored), so that
+scripts notice.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from typing import Any
 
 from aoi_des import campaign_status, campaign_summary, export, load_campaign, run_campaign
 from aoi_des.cli.arguments import add_json, add_set, overrides
+from aoi_des.cli.main import EXIT_PARTIAL
 from aoi_des.cli.output import SET_FLAGS, fmt, print_json, print_names
 from aoi_des.config.schema import bundled_dir
 from aoi_des.experiments.campaign import bundled_campaigns
@@ -78,7 +82,8 @@ def cmd_run(args: argparse.Namespace) -> int:
               f"[{rec.backend}, {rec.n_jobs} jobs] -> {rec.store}")
         for f in rec.failures:
             print(f"  failed: point {f['point']} {f['policy']}: {f['error']}")
-    return 0
+    # The store holds the other pairs' results either way; a script must still notice.
+    return EXIT_PARTIAL if rec.status == "partial" else 0
 
 
 def cmd_status(args: argparse.Namespace) -> int:
@@ -203,7 +208,12 @@ def _store_arg(p: argparse.ArgumentParser) -> None:
 
 
 def _add_run(csub: Any) -> None:
-    p = csub.add_parser("run", help="run or resume a campaign into a store")
+    p = csub.add_parser("run", help="run or resume a campaign into a store",
+                        description="Run or resume a campaign into a store. Exit status: 0 "
+                                    "when every (point, policy) pair is done; 3 when the "
+                                    "run ends partial (some pairs failed, each listed; the "
+                                    "others are stored and summarized all the same: run "
+                                    "again to retry the failed ones); 2 for a user error.")
     _campaign_args(p)
     _store_arg(p)
     p.add_argument("--jobs", type=int, default=None, metavar="J",

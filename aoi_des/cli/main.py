@@ -8,6 +8,9 @@ simulate: argument ...`` for the arguments of a command), with exit status
 
 * 0: success;
 * 2: a user error (one line ``aoi-des: error: ...``);
+* 3: ``campaign run`` ended ``partial``: some (point, policy) pairs failed
+  (each listed on stdout); the other pairs' results, the run's record and
+  the summary are in the store all the same;
 * 130: interrupted by Ctrl-C (SIGINT), ``aoi-des: interrupted``;
 * 143: terminated by SIGTERM, ``aoi-des: terminated``; a campaign run is
   then marked ``interrupted`` in its store, as after Ctrl-C.
@@ -38,6 +41,7 @@ from aoi_des.errors import AoiDesError
 
 PROG = "aoi-des"
 EXIT_USAGE = 2
+EXIT_PARTIAL = 3
 EXIT_INTERRUPTED = 130
 EXIT_TERMINATED = 143
 
