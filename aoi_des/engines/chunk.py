@@ -27,14 +27,13 @@ from aoi_des.engines import des
 from aoi_des.engines.importance import Tilt
 from aoi_des.engines.links import LINK_MODELS, channel_tables
 from aoi_des.engines.records import OrderInfo, Trace
-from aoi_des.engines.streams import replication_streams, sensing_uniforms
+from aoi_des.engines.streams import channel_stream, sensing_stream
 from aoi_des.engines.vectorized import (
     BlockTotals,
     CompiledPlan,
     compile_plan,
     plan_tilt,
-    simulate_tilted,
-    simulate_uniforms,
+    simulate_replications,
 )
 from aoi_des.errors import SimulationError, choice_error
 from aoi_des.model.arrays import IntArray
@@ -154,10 +153,7 @@ class ChunkResult(BlockTotals):
 
 def _vectorized_chunk(cp: CompiledPlan, seed: int, start: int, stop: int,
                       tilt: Tilt | None = None) -> ChunkResult:
-    if tilt is None:
-        b = simulate_uniforms(cp, sensing_uniforms(seed, start, stop, cp.n_draws))
-    else:
-        b = simulate_tilted(cp, tilt, sensing_uniforms(seed, start, stop, tilt.n_cycles))
+    b = simulate_replications(cp, seed, start, stop, tilt)
     return ChunkResult(b.total_aoi, b.task_aoi, b.peak_aoi, b.attempted, b.successful,
                        b.delivered, b.log_weight, np.arange(start, stop, dtype=np.int64),
                        "vectorized")
@@ -175,8 +171,11 @@ def des_chunk(plan: Plan, seed: int, start: int, stop: int, link: str, trace: bo
     counts = np.empty((3, R), dtype=np.int64)
     log_w = np.empty(R)
     traces: list[Trace] = []
+    # Draws a plan's replication reads at most (a closed-loop policy's grow on demand).
+    draws = len(plan.cycles) if tilt is not None else sum(c.attempts for c in plan.cycles)
     for k, r in enumerate(range(start, stop)):
-        sensing, chan = replication_streams(seed, r)
+        sensing = sensing_stream(seed, r, draws)
+        chan = None if link == "mean" else channel_stream(seed, r)
         res = des.simulate_replication(plan, sensing, chan, link=link, trace=trace,
                                        tables=tables, checked=True, tilt=tilt, policy=policy)
         total[k], task[k], peak[k] = res.total_aoi, res.task_aoi, res.peak_aoi

@@ -51,9 +51,12 @@ update reaches the UAV ``bs.feedback_delay_slots`` after the delivery
 
 Random numbers
 --------------
-Randomness is an argument: the sensing stream and the channel stream are
-``numpy.random.Generator`` objects (built per replication by
-:func:`aoi_des.engines.streams.replication_streams`). Sensing draws: for each
+Randomness is an argument: the sensing stream (anything with ``random()``;
+the replication's :class:`~aoi_des.engines.streams.SensingStream`, which
+reads its column of the block's stream) and the channel stream (a
+``numpy.random.Generator``), both of :mod:`aoi_des.engines.streams`. The
+``i``-th sensing uniform of a replication is the same number whatever
+reads it and however many are read. Sensing draws: for each
 executed cycle in execution order, one uniform per attempt in attempt
 order -- for every policy, open- or closed-loop. So a closed-loop policy
 reads the same uniforms as the open-loop dp plan for as long as it executes
@@ -104,6 +107,7 @@ from aoi_des.engines.links import (
     make_link,
 )
 from aoi_des.engines.records import ReplicationResult, Trace, TraceEvent
+from aoi_des.engines.streams import UniformStream
 from aoi_des.errors import SimulationError, choice_error
 from aoi_des.planning.feedback import Knowledge, OpenLoop, Policy, Verdict
 from aoi_des.planning.schedule import check_plan
@@ -216,7 +220,7 @@ def _sampler(env: simpy.Environment, monitor: AgeMonitor, out: NDArray[np.int64]
 # --------------------------------------------------------------------------- #
 # Sensing
 # --------------------------------------------------------------------------- #
-def sense(env: simpy.Environment, cycle: Cycle, index: int, rng: np.random.Generator,
+def sense(env: simpy.Environment, cycle: Cycle, index: int, rng: UniformStream,
           attempt_slots: int, log: list[TraceEvent] | None = None
           ) -> PyGenerator[simpy.events.Event, Any, bool]:
     """The sensing attempts of one cycle (eqs. (2)-(3)); returns the update's success.
@@ -232,8 +236,8 @@ def sense(env: simpy.Environment, cycle: Cycle, index: int, rng: np.random.Gener
         Gives ``attempts`` (``omega``) and ``attempt_probability`` (``p``).
     index : int
         Index of the cycle in the plan (for the trace).
-    rng : numpy.random.Generator
-        The replication's sensing stream.
+    rng : UniformStream
+        The replication's sensing stream (:class:`~aoi_des.engines.streams.SensingStream`).
     attempt_slots : int
         ``t0`` [slots].
     log : list of TraceEvent, optional
@@ -250,7 +254,7 @@ def sense(env: simpy.Environment, cycle: Cycle, index: int, rng: np.random.Gener
     return success
 
 
-def sense_tilted(env: simpy.Environment, cycle: Cycle, index: int, rng: np.random.Generator,
+def sense_tilted(env: simpy.Environment, cycle: Cycle, index: int, rng: UniformStream,
                  attempt_slots: int, failure_probability: float,
                  log: list[TraceEvent] | None = None
                  ) -> PyGenerator[simpy.events.Event, Any, bool]:
@@ -281,8 +285,8 @@ class Uav:
     link : MeanLink or BlockFadingLink
     monitor : AgeMonitor
         The BS's bookkeeping, told of every delivered successful update.
-    sensing_rng : numpy.random.Generator
-        The replication's sensing stream.
+    sensing_rng : UniformStream
+        The replication's sensing stream (:class:`~aoi_des.engines.streams.SensingStream`).
     log : list of TraceEvent, optional
         Trace to append to.
     tilt : Tilt, optional
@@ -294,7 +298,7 @@ class Uav:
     """
 
     def __init__(self, env: simpy.Environment, plan: Plan, link: MeanLink | BlockFadingLink,
-                 monitor: AgeMonitor, sensing_rng: np.random.Generator,
+                 monitor: AgeMonitor, sensing_rng: UniformStream,
                  log: list[TraceEvent] | None = None, tilt: Tilt | None = None,
                  policy: Policy | None = None) -> None:
         self.env = env
@@ -374,7 +378,7 @@ class Uav:
 # --------------------------------------------------------------------------- #
 def simulate_replication(
     plan: Plan,
-    sensing_rng: np.random.Generator,
+    sensing_rng: UniformStream,
     channel_rng: np.random.Generator | None = None,
     link: str = "mean",
     trace: bool = False,
@@ -389,8 +393,9 @@ def simulate_replication(
     ----------
     plan : Plan
         The schedule to execute (planned or synthetic).
-    sensing_rng : numpy.random.Generator
-        Sensing stream of the replication.
+    sensing_rng : UniformStream
+        Sensing stream of the replication (:func:`aoi_des.engines.streams.sensing_stream`;
+        anything with ``random()`` returning a uniform float will do).
     channel_rng : numpy.random.Generator, optional
         Channel stream; required by the stochastic links, unused by ``mean``.
     link : {"mean", "los-nlos", "los-nlos-shadowing"}

@@ -1,25 +1,34 @@
-"""Vectorized engine for the ``mean`` link: numpy over a block of replications.
+"""Vectorized engine for the ``mean`` link: numpy over blocks of replications.
 
 Under the paper's link (mean pathloss, deterministic rate) the timeline of a
 replication is the plan's: every executed cycle starts, generates and
 delivers at its planned instants, and only the sensing outcomes are random.
-A block of R replications is therefore an (R, n_draws) matrix of uniforms,
-one row per replication, drawn from each replication's sensing stream in
-exactly the order the SimPy model (:mod:`aoi_des.des`) draws them: for each
-executed cycle in plan order, one uniform per attempt in attempt order.
-Attempt k succeeds iff ``u < p`` and the update succeeds iff one of its
-attempts does (eq. (3)); the AoI then follows from the (R, n_updates)
-success matrix of each task by :func:`aoi_des.aoi.total_aoi_sample_paths`.
-For the same root seed and replication index both engines give identical
-integer totals, per task and in total (a test asserts it). The runner
-(:func:`aoi_des.montecarlo.simulate_chunk`) fills the uniform matrix with
-:func:`aoi_des.montecarlo.sensing_uniforms`, which computes a block of
-streams at once; :func:`simulate_block` takes one Generator per replication.
+A replication reads its sensing uniforms in exactly the order the SimPy
+model (:mod:`aoi_des.engines.des`) draws them: for each executed cycle in
+plan order, one uniform per attempt in attempt order. Attempt k succeeds
+iff ``u < p`` and the update succeeds iff one of its attempts does (eq.
+(3)), i.e. iff the minimum of its uniforms is below ``p``; the AoI follows
+from the outcomes by eq. (10). For the same root seed and replication index
+both engines give identical integer totals, per task and in total (tests
+assert it).
 
-The counters follow :mod:`aoi_des.des`: cycles starting at or after T are
-not executed (and draw nothing); an update is attempted when its generation
-instant is ``<= T``, delivered when it is also successful and its delivery
-instant is ``<= T``.
+:func:`simulate_replications` (what :func:`aoi_des.engines.chunk.simulate_chunk`
+runs) draws the uniforms of a range of replications block by block, as
+the streams are defined (:mod:`aoi_des.engines.streams`: block ``b`` of
+``B`` replications is one Generator whose ``n B`` uniforms, read as an
+``(n, B)`` matrix, hold draw ``i`` of its replications in row ``i``). The
+matrix is already draw-major, so each cycle's outcome is a reduction over a
+few contiguous rows; a pass of a few blocks (:data:`PASS_DRAWS` uniforms)
+is drawn and used while it is in cache. A task's outcomes are then packed
+in 8-bit patterns, and its total and peak AoI read from 256-entry tables of
+the plan (the kernel comment below). :func:`simulate_uniforms` and
+:func:`simulate_tilted` take an (R, n) matrix of uniforms instead;
+:func:`simulate_block` one sensing stream per replication.
+
+The counters follow :mod:`aoi_des.engines.des`: cycles starting at or after
+T are not executed (and draw nothing); an update is attempted when its
+generation instant is ``<= T``, delivered when it is also successful and
+its delivery instant is ``<= T``.
 
 The SimPy model stays the reference, and the only engine for the
 stochastic link models.
@@ -34,23 +43,25 @@ References
 from __future__ import annotations
 
 from collections.abc import Iterable
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from dataclasses import dataclass, fields
+from functools import cached_property
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
+from aoi_des.engines import streams
 from aoi_des.engines.importance import DEFAULT_TARGET, Tilt, choose_tilt, failure_probabilities
 from aoi_des.errors import SimulationError
-from aoi_des.model import aoi
 from aoi_des.model.arrays import IntArray
 from aoi_des.planning.schedule import check_plan
 
 if TYPE_CHECKING:
     from aoi_des.planning.schedule import Plan
 
-__all__ = ["BlockTotals", "CompiledPlan", "all_success", "compile_plan", "draw_uniforms",
-           "plan_tilt", "relevant_cycles", "simulate_block", "simulate_tilted", "simulate_uniforms"]
+__all__ = ["PASS_DRAWS", "BlockTotals", "CompiledPlan", "all_success", "compile_plan",
+           "draw_uniforms", "plan_tilt", "relevant_cycles", "simulate_block",
+           "simulate_replications", "simulate_tilted", "simulate_uniforms"]
 
 
 @dataclass(frozen=True)
@@ -89,6 +100,18 @@ class CompiledPlan:
     draw_start: IntArray
     task_cycles: tuple[IntArray, ...]
     cycle_probability: NDArray[np.float64]
+
+    @cached_property
+    def kernel(self) -> _Kernel:
+        """The tables of the block kernel (built on first use; not pickled)."""
+        return _kernel(self)
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        for k, v in state.items():
+            object.__setattr__(self, k, v)
 
     @property
     def n_draws(self) -> int:
@@ -153,12 +176,13 @@ class BlockTotals:
     log_weight: NDArray[np.float64]
 
 
-def draw_uniforms(compiled: CompiledPlan, sensing_rngs: Iterable[np.random.Generator]
-                  ) -> NDArray[np.float64]:
+def draw_uniforms(compiled: CompiledPlan, sensing_rngs: Iterable[Any]) -> NDArray[np.float64]:
     """The sensing uniforms of a block, one row per replication, shape (R, n_draws).
 
-    Each row is filled by one call ``rng.random(out=row)``, which yields the
-    same numbers as the SimPy model's one-by-one draws.
+    Each row is filled by one call ``rng.random(out=row)`` of a sensing
+    stream (:class:`~aoi_des.engines.streams.SensingStream`, or any
+    ``numpy.random.Generator``), which yields the same numbers as the SimPy
+    model's one-by-one draws.
     """
     rngs = list(sensing_rngs)
     U = np.empty((len(rngs), compiled.n_draws))
@@ -168,23 +192,225 @@ def draw_uniforms(compiled: CompiledPlan, sensing_rngs: Iterable[np.random.Gener
     return U
 
 
-def _peak(generation: IntArray, delivery: IntArray, success: NDArray[np.bool_], horizon: int,
-          initial_age: int) -> IntArray:
-    """Peak AoI of one task for R replications, shape (R,) [slots].
+# --------------------------------------------------------------------------- #
+# The kernel: outcome patterns and their AoI tables
+# --------------------------------------------------------------------------- #
+# A task's AoI depends on its updates' outcomes only. Its updates delivered by
+# T are cut into groups of 8 consecutive ones (plan order); a group's outcome
+# is an 8-bit pattern x, and with G_in the generation instant of the freshest
+# success before the group (-A(0) before any), eq. (10)'s sum over the group
+# and its candidates for the peak are
+#     sum_i s_i (g_i - G_prev(i)) (T - d_i + 1) = A[x] - G_in W[x],
+#     peak = max(PI[x], DF[x] - G_in),  G_out = GL[x] if x else G_in,
+# 256-entry tables of the group alone (W, DF: of its first success). So a
+# replication costs a few table look-ups per group instead of a dozen
+# passes over int64 arrays per update; a task with at most 8 updates
+# delivered by T is two look-ups: its total and its peak.
+_GROUP = 8
+_NONE = np.int64(-(2**62))  # "no candidate" of a peak (any real candidate is larger)
+#: Uniforms per pass of :func:`simulate_replications` (1 MiB of float64): a
+#: pass's uniforms stay in a core's cache between their drawing and their use.
+PASS_DRAWS = 2**17
 
-    Same candidates as :func:`aoi_des.aoi.peak_aoi_sample_path`: the age
-    just before each successful delivery (``A(d_i - 1)``, when ``d_i >= 2``)
-    and ``A(T)``.
+
+def _group_tables(generation: IntArray, delivery: IntArray, horizon: int
+                  ) -> tuple[IntArray, IntArray, IntArray, IntArray, IntArray, NDArray[np.bool_]]:
+    """(A, W, PI, DF, GL, nonzero) of one group (the comment above), over its 256 patterns."""
+    T = horizon
+    x = np.arange(256)
+    G = np.zeros(256, dtype=np.int64)
+    first = np.ones(256, dtype=bool)
+    A = np.zeros(256, dtype=np.int64)
+    W = np.zeros(256, dtype=np.int64)
+    PI = np.full(256, _NONE)
+    DF = np.full(256, _NONE)
+    for j, (g, d) in enumerate(zip(generation.tolist(), delivery.tolist(), strict=True)):
+        s = (x >> j) & 1 == 1
+        w = T - d + 1
+        f, o = s & first, s & ~first
+        W = np.where(f, w, W)
+        A = np.where(f, A + g * w, np.where(o, A + (g - G) * w, A))
+        if d >= 2:  # A(d - 1) is a candidate of the peak (t >= 1)
+            DF = np.where(f, d - 1, DF)
+            PI = np.where(o, np.maximum(PI, d - 1 - G), PI)
+        G = np.where(s, g, G)
+        first &= ~s
+    return A, W, PI, DF, G, np.asarray(x != 0)
+
+
+@dataclass(frozen=True)
+class _Group:
+    """A group's tables; for a task's first group, ``G_in = -A(0)`` is folded in."""
+
+    cycles: IntArray
+    total: IntArray   # first group: base - (A + a0 W); later: A
+    weight: IntArray  # W (later groups)
+    peak: IntArray    # first group: max(PI, DF + a0) (max with T - G_out if alone); later: PI
+    first_peak: IntArray  # DF (later groups)
+    freshest: IntArray    # G_out (first group) or GL (later)
+    nonzero: NDArray[np.bool_]
+
+
+@dataclass(frozen=True)
+class _Kernel:
+    """What the block kernel needs of a compiled plan (built once per plan and process).
+
+    ``groups[k]`` are task ``k``'s groups with the row of each one's
+    patterns. ``steps`` lists the executed cycles whose outcome counts, in
+    plan order: (cycle, first draw, attempts, p, pattern row, bit value);
+    row -1 for an attempted cycle delivered after T (it counts as
+    successful only).
     """
-    R = success.shape[0]
-    G = np.full(R, -initial_age, dtype=np.int64)
-    peak = np.full(R, np.iinfo(np.int64).min, dtype=np.int64)
-    for i in range(int(np.searchsorted(delivery, horizon, side="right"))):
-        s = success[:, i]
-        if delivery[i] >= 2:
-            peak = np.where(s, np.maximum(peak, delivery[i] - 1 - G), peak)
-        G = np.where(s, generation[i], G)
-    return np.maximum(peak, horizon - G)
+
+    groups: tuple[tuple[tuple[int, _Group], ...], ...]
+    steps: tuple[tuple[int, int, int, float, int, int], ...]
+    n_groups: int
+
+
+def _kernel(cp: CompiledPlan) -> _Kernel:
+    T, a0 = cp.horizon, cp.initial_age
+    base = T * (T + 1) // 2 + a0 * T
+    relevant = relevant_cycles(cp)
+    where = {int(i): (-1, 0) for i in np.flatnonzero(cp.attempted & (cp.attempts >= 1)
+                                                     & ~relevant)}
+    tasks = []
+    row = 0
+    for idx in cp.task_cycles:
+        idx = idx[relevant[idx]]
+        groups = []
+        for a in range(0, idx.size, _GROUP):
+            c = idx[a:a + _GROUP]
+            A, W, PI, DF, GL, nz = _group_tables(cp.generation[c], cp.delivery[c], T)
+            if a == 0:
+                G0 = np.where(nz, GL, -a0)
+                peak0 = np.maximum(PI, DF + a0)
+                if idx.size <= _GROUP:
+                    peak0 = np.maximum(peak0, T - G0)
+                groups.append((row, _Group(c, base - (A + a0 * W), W, peak0, DF, G0, nz)))
+            else:
+                groups.append((row, _Group(c, A, W, PI, DF, GL, nz)))
+            for j, i in enumerate(c.tolist()):
+                where[i] = (row, 1 << j)
+            row += 1
+        tasks.append(tuple(groups))
+    steps = tuple((i, int(cp.draw_start[i]), int(cp.attempts[i]),
+                   float(cp.cycle_probability[i]), *where[i]) for i in sorted(where))
+    return _Kernel(tuple(tasks), steps, row)
+
+
+class _Out(NamedTuple):
+    """Output arrays of the kernel, flat over replications (M)."""
+
+    task_aoi: IntArray    # (N, M)
+    peak: IntArray        # (N, M)
+    successful: IntArray
+    delivered: IntArray
+    log_weight: NDArray[np.float64]
+
+    @classmethod
+    def empty(cls, n_tasks: int, size: int) -> _Out:
+        return cls(np.empty((n_tasks, size), dtype=np.int64),
+                   np.empty((n_tasks, size), dtype=np.int64), np.empty(size, dtype=np.int64),
+                   np.empty(size, dtype=np.int64), np.empty(size))
+
+    def part(self, cols: slice) -> _Out:
+        """Views of the replications ``cols``."""
+        return _Out(self.task_aoi[:, cols], self.peak[:, cols], self.successful[cols],
+                    self.delivered[cols], self.log_weight[cols])
+
+
+def _aoi_from_patterns(cp: CompiledPlan, kern: _Kernel, P: NDArray[np.uint8],
+                       task_aoi: IntArray, peak: IntArray) -> None:
+    """Per-task total and peak AoI from the patterns ``P`` (one row per group), in place."""
+    T, a0 = cp.horizon, cp.initial_age
+    for k, groups in enumerate(kern.groups):
+        if not groups:
+            task_aoi[k] = T * (T + 1) // 2 + a0 * T
+            peak[k] = T + a0
+            continue
+        row, g0 = groups[0]
+        # mode="clip": no bounds check (a pattern is a valid index), no buffering.
+        np.take(g0.total, P[row], out=task_aoi[k], mode="clip")
+        if len(groups) == 1:
+            np.take(g0.peak, P[row], out=peak[k], mode="clip")
+            continue
+        pk, G = g0.peak[P[row]], g0.freshest[P[row]]
+        for row, grp in groups[1:]:
+            x = P[row]
+            task_aoi[k] -= grp.total[x] - G * grp.weight[x]
+            np.maximum(pk, np.maximum(grp.peak[x], grp.first_peak[x] - G), out=pk)
+            G = np.where(grp.nonzero[x], grp.freshest[x], G)
+        np.maximum(pk, T - G, out=peak[k])
+
+
+def _block_totals(cp: CompiledPlan, kern: _Kernel, D: NDArray[np.float64], tilt: Tilt | None,
+                  out: _Out) -> None:
+    """The kernel on uniforms ``D`` of shape (m, n, W): row ``i`` of ``D[b]`` holds draw
+    ``i`` of ``W`` replications; results into ``out`` (flat over the ``m W``
+    replications).
+
+    Naive (``tilt`` None): update ``i`` succeeds iff one of its draws
+    ``u < p`` (eq. (3)), i.e. iff their minimum is. Under a tilt: row ``i``
+    holds the cycle's one uniform ``v``, the update fails iff ``v < q~_i``
+    and the log-weight is summed cycle by cycle in plan order, as the SimPy
+    engine sums it.
+    """
+    task_aoi, peak, successful, delivered, log_w = out
+    m, _, W = D.shape
+    # Row r: the patterns of group r. Every group's first cycle (bit 1)
+    # comes first in plan order and writes its row whole.
+    P = np.empty((kern.n_groups, m * W), dtype=np.uint8)
+    late = np.zeros(m * W, dtype=np.int64)
+    s = np.empty((m, W), dtype=bool)
+    s8 = s.reshape(-1).view(np.uint8)
+    tmp = np.empty(m * W, dtype=np.uint8)
+    if tilt is None:
+        low = np.empty((m, W))
+        for _, a, k, p, row, bit in kern.steps:
+            if k == 1:
+                np.less(D[:, a], p, out=s)
+            else:
+                np.minimum.reduce(D[:, a:a + k], axis=1, out=low)
+                np.less(low, p, out=s)
+            _record(row, bit, s8, P, late, tmp)
+    else:
+        log_w[:] = 0.0
+        lw = log_w.reshape(m, W)
+        for i in range(tilt.n_cycles):
+            np.less(D[:, i], tilt.tilted[i], out=s)
+            lw += np.where(s, tilt.log_lr_fail[i], tilt.log_lr_success[i])
+        for i, _, _, _, row, bit in kern.steps:
+            np.greater_equal(D[:, i], tilt.tilted[i], out=s)
+            _record(row, bit, s8, P, late, tmp)
+    _aoi_from_patterns(cp, kern, P, task_aoi, peak)
+    np.sum(np.bitwise_count(P), axis=0, dtype=np.int64, out=delivered)
+    np.add(delivered, late, out=successful)
+
+
+def _record(row: int, bit: int, success: NDArray[np.uint8], P: NDArray[np.uint8],
+            late: IntArray, tmp: NDArray[np.uint8]) -> None:
+    """Set the cycle's bit in its group's patterns where it succeeded (or count it late)."""
+    if row < 0:
+        late += success
+    elif bit == 1:
+        P[row] = success
+    else:
+        np.multiply(success, np.uint8(bit), out=tmp)
+        P[row] |= tmp
+
+
+def _totals(cp: CompiledPlan, out: _Out, tilted: bool) -> BlockTotals:
+    task_aoi, peak, successful, delivered, log_w = out
+    R = successful.size
+    return BlockTotals(
+        total_aoi=task_aoi.sum(axis=0),
+        task_aoi=task_aoi.T,
+        peak_aoi=peak.T,
+        attempted=np.full(R, int(cp.attempted.sum()), dtype=np.int64),
+        successful=successful,
+        delivered=delivered,
+        log_weight=log_w if tilted else np.zeros(R),
+    )
 
 
 def simulate_uniforms(compiled: CompiledPlan, uniforms: NDArray[np.float64]) -> BlockTotals:
@@ -205,16 +431,10 @@ def simulate_uniforms(compiled: CompiledPlan, uniforms: NDArray[np.float64]) -> 
     U = np.asarray(uniforms, dtype=np.float64)
     if U.ndim != 2 or U.shape[1] != cp.n_draws:
         raise SimulationError("uniforms", U.shape, f"must have shape (R, {cp.n_draws})")
-    R = U.shape[0]
-    # Draw-major work: row j of U.T is draw j of every replication, so each
-    # cycle's "any attempt succeeded" is a reduction over a few contiguous
-    # rows (free transpose when U came from engines.streams.sensing_uniforms).
-    hit = np.ascontiguousarray(U.T) < cp.draw_probability[:, None]
-    success_t = np.zeros((cp.task.size, R), dtype=bool)
-    for i, (a, k) in enumerate(zip(cp.draw_start.tolist(), cp.attempts.tolist(), strict=True)):
-        if k:
-            np.logical_or.reduce(hit[a:a + k], axis=0, out=success_t[i])
-    return _totals(cp, success_t, np.zeros(R))
+    # Draw-major work (free transpose when U came from streams.sensing_uniforms).
+    out = _Out.empty(cp.n_tasks, U.shape[0])
+    _block_totals(cp, cp.kernel, np.ascontiguousarray(U.T)[None], None, out)
+    return _totals(cp, out, False)
 
 
 def simulate_tilted(compiled: CompiledPlan, tilt: Tilt, uniforms: NDArray[np.float64]
@@ -241,36 +461,51 @@ def simulate_tilted(compiled: CompiledPlan, tilt: Tilt, uniforms: NDArray[np.flo
     if V.ndim != 2 or V.shape[1] != n or tilt.n_cycles != n:
         raise SimulationError("uniforms", V.shape, f"must have shape (R, {n}) with a tilt of "
                               f"{n} cycles")
-    fail_t = np.ascontiguousarray(V.T) < tilt.tilted[:, None]
-    log_w = np.zeros(V.shape[0])
-    for i in range(n):
-        log_w += np.where(fail_t[i], tilt.log_lr_fail[i], tilt.log_lr_success[i])
-    return _totals(cp, ~fail_t, log_w)
+    out = _Out.empty(cp.n_tasks, V.shape[0])
+    _block_totals(cp, cp.kernel, np.ascontiguousarray(V.T)[None], tilt, out)
+    return _totals(cp, out, True)
 
 
-def _totals(cp: CompiledPlan, success_t: NDArray[np.bool_], log_weight: NDArray[np.float64]
-            ) -> BlockTotals:
-    """The AoI and counters of R replications from the (n, R) update outcomes."""
-    R = success_t.shape[1]
-    attempted = cp.attempted
-    success_t[~attempted] = False
-    task_aoi = np.empty((R, cp.n_tasks), dtype=np.int64)
-    peak = np.empty((R, cp.n_tasks), dtype=np.int64)
-    for k, idx in enumerate(cp.task_cycles):
-        g, d = cp.generation[idx], cp.delivery[idx]
-        s = success_t[idx].T  # (R, n_k) view with contiguous columns
-        task_aoi[:, k] = aoi.total_aoi_sample_paths(g, d, s, cp.horizon, cp.initial_age)
-        peak[:, k] = _peak(g, d, s, cp.horizon, cp.initial_age)
-    in_time = cp.delivery <= cp.horizon
-    return BlockTotals(
-        total_aoi=task_aoi.sum(axis=1),
-        task_aoi=task_aoi,
-        peak_aoi=peak,
-        attempted=np.full(R, int(attempted.sum()), dtype=np.int64),
-        successful=success_t.sum(axis=0, dtype=np.int64),
-        delivered=success_t[in_time].sum(axis=0, dtype=np.int64),
-        log_weight=log_weight,
-    )
+def simulate_replications(compiled: CompiledPlan, seed: int, start: int, stop: int,
+                          tilt: Tilt | None = None) -> BlockTotals:
+    """Totals of replications ``start..stop-1`` of root seed ``seed``, streams included.
+
+    The uniforms are drawn block by block (:func:`aoi_des.engines.streams.fill_blocks`,
+    ``max(1, PASS_DRAWS // (n B))`` blocks per pass) and go through the kernel
+    while they are in cache. Blocks that the range covers in part are drawn
+    whole and only their covered replications kept, so the rows do not
+    depend on where the range starts or stops.
+
+    Parameters
+    ----------
+    compiled : CompiledPlan
+    seed : int
+        Root seed, ``>= 0``.
+    start, stop : int
+        Replication indices, ``0 <= start <= stop``.
+    tilt : Tilt, optional
+        Importance sampling (one uniform per executed cycle, :func:`simulate_tilted`).
+
+    Returns
+    -------
+    BlockTotals
+    """
+    cp = compiled
+    B = streams.BLOCK_SIZE
+    n = cp.n_draws if tilt is None else tilt.n_cycles
+    first = start // B
+    last = max(first, -(-stop // B))
+    # Results over the whole blocks; the range's part of them is returned.
+    out = _Out.empty(cp.n_tasks, (last - first) * B)
+    per_pass = max(1, PASS_DRAWS // max(1, n * B))
+    buf = np.empty((min(per_pass, last - first), n, B))
+    for b in range(first, last, per_pass):
+        D = buf[:min(per_pass, last - b)]
+        streams.fill_blocks(seed, b, D)
+        cols = slice((b - first) * B, (b - first + D.shape[0]) * B)
+        _block_totals(cp, cp.kernel, D, tilt, out.part(cols))
+    part = slice(start - first * B, stop - first * B)
+    return _totals(cp, out.part(part), tilt is not None)
 
 
 def plan_tilt(compiled: CompiledPlan, target: float = DEFAULT_TARGET) -> Tilt:
@@ -296,14 +531,13 @@ def all_success(compiled: CompiledPlan) -> BlockTotals:
     return simulate_uniforms(compiled, np.zeros((1, compiled.n_draws)))
 
 
-def simulate_block(plan: Plan | CompiledPlan, sensing_rngs: Iterable[np.random.Generator]
-                   ) -> BlockTotals:
+def simulate_block(plan: Plan | CompiledPlan, sensing_rngs: Iterable[Any]) -> BlockTotals:
     """Totals of a block of replications under the ``mean`` link.
 
     Parameters
     ----------
     plan : Plan or CompiledPlan
-    sensing_rngs : iterable of numpy.random.Generator
+    sensing_rngs : iterable of SensingStream or numpy.random.Generator
         One sensing stream per replication, in block order.
 
     Returns
