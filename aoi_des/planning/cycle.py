@@ -71,7 +71,6 @@ from aoi_des.model.arrays import FloatArray
 from aoi_des.model.sensing import (
     P_ROUNDS_TO_ONE,
     attempt_success_probability,
-    attempts_needed,
     optimal_flight_time,
     update_success_probability,
 )
@@ -145,7 +144,7 @@ def optimize_cycle_brute_force(
     xi = scenario.sensing.xi_per_m
     f = SensingFlight.of(scenario, task, start_m, start_slot, previous_generation, cache)
     ks = np.arange(f.kmax + 1)
-    wmin = attempts_needed(f.distance_m, xi, scenario.sensing.p_th)
+    wmin = f.attempts
     p = attempt_success_probability(f.distance_m, xi)
     # Most attempts that fit before T after a flight of k slots.
     fit = (T - start_slot - ks) // t0
@@ -216,7 +215,7 @@ def optimize_cycle_threshold(
     """
     f = SensingFlight.of(scenario, task, start_m, start_slot, previous_generation, cache)
     # Distances are non-increasing along the flight: attempts needed too.
-    wmin = attempts_needed(f.distance_m, scenario.sensing.xi_per_m, scenario.sensing.p_th)
+    wmin = f.attempts
     best: CycleDesign | None = None
     worse = 0
     w = int(wmin[f.kmax])

@@ -15,7 +15,9 @@ References
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -23,7 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from aoi_des.model import geometry as geo
 from aoi_des.model.arrays import FloatArray
-from aoi_des.model.sensing import update_success_probability
+from aoi_des.model.sensing import attempts_needed, update_success_probability
 from aoi_des.planning.transmission import TransmissionCache
 
 if TYPE_CHECKING:
@@ -134,10 +136,24 @@ class SensingFlight:
     def of(cls, scenario: Scenario, task: int, start_m: FloatArray, start_slot: int,
            previous_generation: float, cache: TransmissionCache | None) -> SensingFlight:
         target = scenario.task_positions_m[task]
-        kmax = geo.max_useful_flight_slots(start_m, target, scenario.step_m, *envelope(scenario))
-        pos = geo.sensing_flight(start_m, target, kmax, scenario.step_m, *envelope(scenario))
+        step = scenario.step_m
+        # geo.max_useful_flight_slots and geo.sensing_flight, on one computation
+        # of the way-points.
+        way = geo.sensing_flight_waypoints(start_m, target, *envelope(scenario))
+        kmax = math.ceil(geo.polyline_length_m(way) / step - 1e-9)
+        pos = geo.positions_along_polyline(way, step * np.arange(kmax + 1))
         return cls(scenario, pos, geo.distance_m(pos, target), kmax, start_slot,
                    previous_generation, cache if cache is not None else TransmissionCache())
+
+    @cached_property
+    def attempts(self) -> NDArray[np.int64]:
+        """Fewest attempts meeting ``p_th`` after ``k`` flight slots, ``k = 0..kmax``.
+
+        :func:`~aoi_des.model.sensing.attempts_needed` of ``distance_m``
+        (element by element, so an element is the scalar call's result).
+        """
+        sc = self.scenario
+        return attempts_needed(self.distance_m, sc.sensing.xi_per_m, sc.sensing.p_th)
 
     def evaluate(self, k: int, w: int, iterations: int = 0, at_least: float | None = None
                  ) -> CycleDesign | None:
@@ -165,7 +181,9 @@ class SensingFlight:
             budget = min(budget, self._slots_to_reach(P, Ts, budget, at_least))
         if budget < 1 or self.cache.cannot_deliver(sc, need, budget):
             return None
-        prof = self.cache.profile(sc, self.positions_m[k], need, max_slots=budget)
+        prof = self.cache.profile(sc, self.positions_m[k], need, max_slots=budget, give_up=True)
+        if not prof.covers(need, budget):
+            return None  # the flight gave up: the data cannot be sent within the budget
         tt = float(prof.delivery_offset(np.array([need]), path=0)[0])
         G = float(average_gain(P, Ts, Ts + tt, self.start_slot, self.previous_generation, T))
         if not np.isfinite(G) or (at_least is not None and G < at_least):

@@ -26,7 +26,6 @@ from aoi_des.model.arrays import FloatArray
 from aoi_des.model.sensing import (
     P_ROUNDS_TO_ONE,
     attempt_success_probability,
-    attempts_needed,
     update_success_probability,
 )
 from aoi_des.planning.cycle_design import CycleDesign, SensingFlight, average_gain
@@ -40,15 +39,14 @@ __all__ = ["STEP_COARSE_EVERY", "optimize_cycle_paper"]
 
 def _paper_initial_design(f: SensingFlight) -> CycleDesign | None:
     """Step 1 of the paper's method: fly to the target, fewest attempts meeting ``p_th``."""
-    xi, p_th = f.scenario.sensing.xi_per_m, f.scenario.sensing.p_th
-    current = f.evaluate(f.kmax, int(attempts_needed(f.distance_m[f.kmax], xi, p_th)))
+    current = f.evaluate(f.kmax, int(f.attempts[f.kmax]))
     if current is not None:
         return current
     # Not even the closest sensing point delivers in time (the horizon is
     # about to end): try shorter flights, on a coarse grid of flight times
     # (each candidate costs a transmission flight).
     for k in np.unique(np.linspace(f.kmax, 0, 17).round().astype(int))[::-1]:
-        current = f.evaluate(int(k), int(attempts_needed(f.distance_m[int(k)], xi, p_th)))
+        current = f.evaluate(int(k), int(f.attempts[int(k)]))
         if current is not None:
             return current
     return None
@@ -62,12 +60,12 @@ def _sensing_times(f: SensingFlight, transmission_slots: float) -> FloatArray:
     """
     sc = f.scenario
     T, t0 = sc.horizon_slots, sc.sensing.attempt_slots
-    xi, p_th = sc.sensing.xi_per_m, sc.sensing.p_th
+    xi = sc.sensing.xi_per_m
     dist, kmax = f.distance_m, f.kmax
     p_best = float(attempt_success_probability(dist[kmax], xi))
     wcap_close = math.ceil(math.log(P_ROUNDS_TO_ONE) / math.log1p(-min(p_best, 1 - 1e-16))) \
         if p_best < 1 else 1
-    w_far = int(attempts_needed(dist[0], xi, p_th))
+    w_far = int(f.attempts[0])
     ts_max = int(min(T - f.start_slot - transmission_slots,
                      kmax + max(wcap_close, w_far) * t0 + t0))
     return np.arange(t0, ts_max + 1, dtype=float)

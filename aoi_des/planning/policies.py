@@ -392,6 +392,9 @@ def plan_many(
             raise ArgumentError("orders", counts, f"the count of {name!r} must be an "
                                 "integer >= 1")
     shared = cache if cache is not None else TransmissionCache()
+    # Known from the start, the envelope's best SNR arms the bound with which
+    # hopeless transmission flights stop early (the DP computes it anyway).
+    shared.best_snr(scenario)
     out: dict[str, list[Plan]] = {}
     for name in names:
         options: dict[str, Any] = {"cycle_method": cycle_method, "dp_reward": dp_reward,

@@ -290,7 +290,7 @@ def _keep_separation(ns: FloatArray, nz: FloatArray, s: FloatArray, z: FloatArra
 
 def transmission_profile_scalar(
     scenario: Scenario, start_m: FloatArray, need_bits: float, max_slots: int, *,
-    resume: TransmissionProfile | None = None,
+    resume: TransmissionProfile | None = None, give_up_bits: float | None = None,
 ) -> TransmissionProfile:
     """One transmission flight on Python floats: :func:`transmission_profile` for K = 1.
 
@@ -310,6 +310,15 @@ def transmission_profile_scalar(
         last slot instead of from the start. The loop's state at a slot is a
         function of the position alone (and the bits carried so far), so
         the result is the one computed from the start.
+    give_up_bits : float, optional
+        An upper bound [bit] on the bits of any slot of any flight of the
+        scenario (:meth:`TransmissionCache.cannot_deliver`'s). The flight
+        then stops at the first slot from which the data could not be sent
+        within ``max_slots`` even at that rate (with the slack of
+        :meth:`TransmissionProfile.delivery_offset`): a flight that would
+        not deliver by ``max_slots`` stops early, one that would is flown
+        as without it. The result is then the flight's prefix, and
+        :meth:`TransmissionProfile.covers` the request is False.
 
     Returns
     -------
@@ -351,8 +360,12 @@ def transmission_profile_scalar(
     else:
         snr_now = snr(s, z)
     converged = False
-    for _ in range(int(max_slots) - len(bits_hist)):
-        if cum >= need_bits:
+    # Giving up: the slots still to fly, at most cap bits each, cannot carry
+    # what is left (the bound of cannot_deliver, with its slack).
+    need_lo = need_bits * (1 - 1e-12)
+    cap = math.inf if give_up_bits is None else give_up_bits * (1 + 1e-9)
+    for j in range(len(bits_hist), int(max_slots)):
+        if cum >= need_bits or cum + (max_slots - j) * cap < need_lo:
             break
         b = bits(snr_now)
         bits_hist.append(b)
@@ -556,12 +569,19 @@ class TransmissionCache:
         case it is for: the last cycles of a horizon), and False before.
         """
         self._bind(scenario)
+        bound = self._slot_bits_bound(scenario)
+        if bound is None:
+            return False
+        return bool(need_bits * (1 - 1e-12) > max_slots * bound * (1 + 1e-9))
+
+    def _slot_bits_bound(self, scenario: Scenario) -> float | None:
+        """The bound [bit per slot] of :meth:`cannot_deliver`, or None before it is armed."""
         if self._bits_bound is None:
             if self._best is None and not self._undelivered:
-                return False
+                return None
             self._bits_bound = slot_bits_scalar(
                 scenario, self.best_snr(scenario)[0] + BOUND_MARGIN_DB)
-        return bool(need_bits * (1 - 1e-12) > max_slots * self._bits_bound * (1 + 1e-9))
+        return self._bits_bound
 
     def _bind(self, scenario: Scenario) -> None:
         if self._scenario is None:
@@ -571,12 +591,16 @@ class TransmissionCache:
                                 f"{scenario.name!r}; use one cache per scenario")
 
     def profile(self, scenario: Scenario, start_m: FloatArray, need_bits: float,
-                max_slots: int) -> TransmissionProfile:
+                max_slots: int, *, give_up: bool = False) -> TransmissionProfile:
         """The transmission flight from ``start_m`` [m] for ``need_bits`` [bit], ``max_slots``.
 
         Same arguments and result as :func:`transmission_profile_scalar`
         (the result may be longer than asked: a stored flight that covers
-        the request).
+        the request). With ``give_up``, once the bound of
+        :meth:`cannot_deliver` is armed, a flight that cannot deliver by
+        ``max_slots`` may stop before (``give_up_bits``): the result then
+        does not :meth:`~TransmissionProfile.covers` the request, which is
+        how the caller tells that the data are not sent in time.
         """
         self._bind(scenario)
         key = (float(start_m[0]), float(start_m[1]), float(start_m[2]))
@@ -586,8 +610,9 @@ class TransmissionCache:
             self._profiles.move_to_end(key)
             return prof
         self.misses += 1
+        bound = self._slot_bits_bound(scenario) if give_up else None
         prof = transmission_profile_scalar(scenario, np.asarray(start_m, dtype=float), need_bits,
-                                           max_slots, resume=prof)
+                                           max_slots, resume=prof, give_up_bits=bound)
         self._undelivered = self._undelivered or bool(prof.cum_bits[-1, 0] < need_bits
                                                      and not prof.converged[0])
         self._profiles[key] = prof

@@ -251,3 +251,34 @@ def test_cannot_deliver_agrees_with_the_flights(paper: Scenario) -> None:
             refused += 1
             assert not delivered
     assert refused > 5
+
+
+def test_a_flight_gives_up_only_when_it_cannot_deliver_in_time(paper: Scenario) -> None:
+    # With the cache's bound on a slot's bits, a flight that delivers is flown
+    # as without it, bit for bit; one that does not stops early, as a prefix
+    # of the full flight that does not cover the request; resumed, it is the
+    # full flight.
+    rng = np.random.default_rng(11)
+    cache = TransmissionCache()
+    cache.best_snr(paper)
+    bound = cache._slot_bits_bound(paper)
+    assert bound is not None
+    stopped = 0
+    for _ in range(40):
+        r, a = rng.uniform(20.0, 500.0), rng.uniform(0.0, 2 * np.pi)
+        x = np.array([r * np.cos(a), r * np.sin(a), rng.uniform(25.0, 100.0)])
+        need, slots = float(rng.uniform(1e6, 200e6)), int(rng.integers(1, 1500))
+        full = transmission_profile_scalar(paper, x, need, slots)
+        short = transmission_profile_scalar(paper, x, need, slots, give_up_bits=bound)
+        delivered = full.delivery_offset(need, path=0)[0] <= slots
+        L = short.bits.shape[0]
+        assert short.covers(need, slots) == delivered or bool(full.converged[0])
+        for f, n in (("s", L + 1), ("z", L + 1), ("cum_bits", L + 1), ("bits", L),
+                     ("snr_db", L)):
+            np.testing.assert_array_equal(getattr(short, f), getattr(full, f)[:n], err_msg=f)
+        if not short.covers(need, slots):
+            stopped += 1
+            assert L < slots and not delivered
+            resumed = transmission_profile_scalar(paper, x, need, slots, resume=short)
+            np.testing.assert_array_equal(resumed.cum_bits, full.cum_bits)
+    assert stopped > 5
