@@ -13,7 +13,7 @@ machine meanwhile (``other_load_cores``, from psutil when installed); a
 record then gives ``disturbed_repeats`` and ``ratio_quiet``, the median
 ratio over the undisturbed repeats (:mod:`aoi_des.bench.timing`).
 
-The twelve measurements (names as in the output), each described in its module:
+The thirteen measurements (names as in the output), each described in its module:
 
 * :mod:`aoi_des.bench.simpy_engine`: ``simpy_overhead`` (the SimPy engine /
   bare SimPy, per event) and ``event_vs_slot`` (a slot-ticking model / the
@@ -29,7 +29,9 @@ The twelve measurements (names as in the output), each described in its module:
 * :mod:`aoi_des.bench.closed_loop`: ``closed_loop`` (each closed-loop policy
   per replication / the open-loop dp plan, both SimPy);
 * :mod:`aoi_des.bench.parallel`: ``parallel_speedup`` (1 worker / 2 loky
-  workers, with the machine's own scaling);
+  workers, against 0.95 of the ceiling) and ``parallel_ceiling`` (the same
+  work in one process / in two independent processes, half each, without
+  joblib), timed together;
 * :mod:`aoi_des.bench.memory`: ``memory_per_replication`` (marginal peak RSS);
 * :mod:`aoi_des.bench.planner`: ``planner`` (planning time / target) and
   ``scalar_transmission`` (the transmission flight, vectorised / scalar);

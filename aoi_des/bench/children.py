@@ -2,14 +2,15 @@
 
 ::
 
-    python -m aoi_des.bench.children engine PLAN_FILE REPLICATIONS
+    python -m aoi_des.bench.children engine PLAN_FILE REPLICATIONS [--start START]
     python -m aoi_des.bench.children memory PLAN_FILE REPLICATIONS ENGINE
 
 ``engine``
     Loads the pickled plan, warms up with 20 SimPy replications, prints
-    ``ready``, waits for ``go`` on stdin, runs ``REPLICATIONS`` replications
-    of :func:`aoi_des.engines.chunk.simulate_chunk` (``engine="des"``) and
-    prints their duration [s] (the engine's scaling of ``parallel_speedup``).
+    ``ready``, waits for ``go`` on stdin, runs replications ``START`` (default
+    0) to ``START + REPLICATIONS - 1`` of
+    :func:`aoi_des.engines.chunk.simulate_chunk` (``engine="des"``) and
+    prints their duration [s] (the machine's ceiling of ``parallel_speedup``).
 ``memory``
     Runs :func:`aoi_des.simulate` on the pickled plan (``n_jobs=1``) and
     prints one JSON line: the peak resident memory (``VmHWM``) before and
@@ -59,13 +60,13 @@ def _load_plan(path: Path) -> Plan:
     return plan
 
 
-def engine(plan_file: Path, replications: int) -> float:
-    """SimPy replications after ``go`` on stdin: their duration [s]."""
+def engine(plan_file: Path, replications: int, start: int = 0) -> float:
+    """Replications ``start..start+replications-1`` (SimPy) after ``go``: their duration [s]."""
     plan = _load_plan(plan_file)
     simulate_chunk(plan, SEED, 0, 20, engine="des")
     _ready()
     t = time.perf_counter()
-    simulate_chunk(plan, SEED, 0, replications, engine="des")
+    simulate_chunk(plan, SEED, start, start + replications, engine="des")
     return time.perf_counter() - t
 
 
@@ -101,6 +102,7 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("engine", help="SimPy replications of a pickled plan, after 'go'")
     p.add_argument("plan_file", type=Path)
     p.add_argument("replications", type=int)
+    p.add_argument("--start", type=int, default=0, help="first replication index (default 0)")
     p = sub.add_parser("memory", help="peak memory of one simulate run (JSON)")
     p.add_argument("plan_file", type=Path)
     p.add_argument("replications", type=int)
@@ -112,7 +114,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run one child; its result goes to stdout (seconds, or a JSON line)."""
     args = _parser().parse_args(argv)
     if args.command == "engine":
-        print(engine(args.plan_file, args.replications), flush=True)
+        print(engine(args.plan_file, args.replications, args.start), flush=True)
     else:
         print(json.dumps(memory(args.plan_file, args.replications, args.engine)), flush=True)
     return 0

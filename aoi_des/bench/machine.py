@@ -18,8 +18,14 @@ __all__ = ["load_average", "machine_info"]
 
 
 def load_average() -> list[float] | None:
-    """The 1, 5 and 15 minute load averages (None where the platform has none)."""
-    return list(os.getloadavg()) if hasattr(os, "getloadavg") else None
+    """The 1, 5 and 15 minute load averages, to 2 decimals (None where the platform has none).
+
+    The kernel keeps them to about 0.01 (fixed point, 11 bits of fraction):
+    more digits only look precise.
+    """
+    if not hasattr(os, "getloadavg"):
+        return None
+    return [round(x, 2) for x in os.getloadavg()]
 
 
 def _cpu_model() -> str:

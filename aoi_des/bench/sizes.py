@@ -31,11 +31,10 @@ class Sizes:
     per_generator_replications : int
         Per sample of the per-replication-Generator floor.
     parallel_work_s : float
-        Work of one ``parallel_speedup`` run on one worker [s].
+        Work of one ``parallel_speedup`` run on one worker [s] (also the
+        work the ``parallel_ceiling`` processes share).
     busy_loop_s : float
         Duration of one raw-scaling busy loop alone [s].
-    engine_scaling_s : float
-        Work of one engine-scaling process (``simulate_chunk``, SimPy) alone [s].
     memory_vectorized, memory_des : tuple of int
         (small, large) replication counts of ``memory_per_replication``.
     closed_loop_replications : int
@@ -64,7 +63,6 @@ class Sizes:
     per_generator_replications: int
     parallel_work_s: float
     busy_loop_s: float
-    engine_scaling_s: float
     memory_vectorized: tuple[int, int]
     memory_des: tuple[int, int]
     importance_naive_replications: int
@@ -83,7 +81,7 @@ class Sizes:
 FULL = Sizes(
     repeats=5, engine_replications=500, reference_replications=3, check_replications=5,
     vectorized_replications=100_000, des_replications=500, per_generator_replications=2000,
-    parallel_work_s=20.0, busy_loop_s=1.0, engine_scaling_s=5.0,
+    parallel_work_s=20.0, busy_loop_s=1.0,
     memory_vectorized=(10_000, 1_000_000), memory_des=(1_000, 100_000),
     importance_naive_replications=100_000, importance_replications=10_000,
     randomized_replications=2000, closed_loop_replications=300, paper_horizon=None,
@@ -96,7 +94,7 @@ _QUICK_REPS = {"replications.relative_half_width": 0.02, "replications.min": 200
 QUICK = Sizes(
     repeats=5, engine_replications=20, reference_replications=1, check_replications=2,
     vectorized_replications=10_000, des_replications=50, per_generator_replications=300,
-    parallel_work_s=0.3, busy_loop_s=0.1, engine_scaling_s=0.2, memory_vectorized=(1_000, 100_000),
+    parallel_work_s=0.3, busy_loop_s=0.1, memory_vectorized=(1_000, 100_000),
     memory_des=(100, 1_000), importance_naive_replications=20_000, importance_replications=2_000,
     randomized_replications=200, closed_loop_replications=20,
     paper_horizon=3000, paper_tasks=2, large_tasks=3,

@@ -20,6 +20,7 @@ from .end_to_end import end_to_end
 from .importance import importance_sampling
 from .machine import load_average, machine_info
 from .memory import memory_per_replication
+from .parallel import ROWS as PARALLEL_ROWS
 from .parallel import parallel_speedup
 from .planner import planner, scalar_transmission
 from .randomized import randomized_policy
@@ -46,9 +47,10 @@ __all__ = [
 _WITHOUT_PLAN = ("importance_sampling", "randomized_policy", "closed_loop", "planner",
                  "scalar_transmission", "end_to_end")
 
-_Runner = Callable[[Plan, Sizes, Path], dict[str, Any]]
+_Runner = Callable[[Plan, Sizes, Path], dict[str, Any] | list[dict[str, Any]]]
 
-#: Each measurement, in the order they run: (the dp plan, the sizes, a temporary folder) -> record.
+#: Each measurement, in the order they run: (the dp plan, the sizes, a temporary folder) ->
+#: its record, or the records of the rows it measures together (see :data:`_ROWS`).
 _RUNNERS: dict[str, _Runner] = {
     "simpy_overhead": lambda plan, s, tmp: simpy_overhead(plan, s),
     "event_vs_slot": lambda plan, s, tmp: event_vs_slot(plan, s),
@@ -64,16 +66,20 @@ _RUNNERS: dict[str, _Runner] = {
     "end_to_end": lambda plan, s, tmp: end_to_end(s, tmp),
 }
 
-MEASUREMENTS = tuple(_RUNNERS)
-"""Names of the measurements, in the order they run."""
+#: The runners that time several rows in one interleaved sequence, and their rows.
+_ROWS: dict[str, tuple[str, ...]] = {"parallel_speedup": PARALLEL_ROWS}
+
+MEASUREMENTS = tuple(row for n in _RUNNERS for row in _ROWS.get(n, (n,)))
+"""Names of the measurements (the rows of the output), in the order they run."""
 
 
 def _check_names(only: Sequence[str] | None) -> list[str]:
+    """The runners to run for ``only`` (a row measured with others brings them along)."""
     names = list(MEASUREMENTS if only is None else only)
     for n in names:
         if n not in MEASUREMENTS:
             raise ValueError(f"unknown measurement {n!r} (choose from {', '.join(MEASUREMENTS)})")
-    return names
+    return [r for r in _RUNNERS if any(row in names for row in _ROWS.get(r, (r,)))]
 
 
 def run_benchmarks(quick: bool = False, progress: Callable[[str], None] | None = None,
@@ -89,7 +95,9 @@ def run_benchmarks(quick: bool = False, progress: Callable[[str], None] | None =
         Called with a short line before each measurement (the CLI prints
         it on stderr).
     only : sequence of str, optional
-        Run only these measurements (names of :data:`MEASUREMENTS`).
+        Run only these measurements (names of :data:`MEASUREMENTS`);
+        ``parallel_speedup`` and ``parallel_ceiling`` are measured together,
+        so either gives both.
 
     Returns
     -------
@@ -116,11 +124,13 @@ def run_benchmarks(quick: bool = False, progress: Callable[[str], None] | None =
         for n in names:
             say(f"{n} ...")
             t = time.perf_counter()
-            rec = _RUNNERS[n](plan, s, Path(tmpdir))  # type: ignore[arg-type]
-            rec["wall_time_s"] = time.perf_counter() - t
-            out.append(rec)
-            say(f"{n}: ratio {rec['ratio']:.3g} (target {rec['direction']} {rec['target']:g}) "
-                f"{'met' if rec['met'] else 'MISSED'} [{rec['wall_time_s']:.1f} s]")
+            got = _RUNNERS[n](plan, s, Path(tmpdir))  # type: ignore[arg-type]
+            wall = time.perf_counter() - t
+            for rec in [got] if isinstance(got, dict) else got:
+                rec["wall_time_s"] = wall
+                out.append(rec)
+                say(f"{rec['name']}: ratio {rec['ratio']:.3g} (target {rec['direction']} "
+                    f"{rec['target']:.3g}) {'met' if rec['met'] else 'MISSED'} [{wall:.1f} s]")
     machine["load_average_end"] = load_average()
     return {"measurements": out, "machine": machine, "quick": bool(quick),
             "sizes": dict(s.__dict__), "wall_time_s": time.perf_counter() - t_start}

@@ -33,13 +33,15 @@ def _side(s: dict[str, Any]) -> str:
 
 
 def _parallel_lines(m: dict[str, Any]) -> list[str]:
-    raw, eng = m["raw_machine_scaling"], m["engine_scaling"]
-    return [f"  raw machine scaling (2 busy loops vs 1): {raw['ratio']:.3g} "
+    raw, f = m["raw_machine_scaling"], m["fraction_of_ceiling_samples"]
+    return [f"  fraction of the ceiling (speedup / parallel_ceiling, per repeat): "
+            f"{m['fraction_of_ceiling']:.3g} [{min(f):.3g}, {max(f):.3g}] (target >= 0.95); "
+            f"ceiling {m['ceiling']:.3g}",
+            f"  driver / the ceiling's processes: {m['driver_overhead']['one_worker']:.3f} "
+            f"(1 worker), {m['driver_overhead']['two_workers']:.3f} (2 workers)",
+            f"  raw machine scaling (2 busy loops vs 1): {raw['ratio']:.3g} "
             f"[{raw['ratio_min']:.3g}, {raw['ratio_max']:.3g}]; speedup / raw "
-            f"scaling = {m['speedup_over_raw_scaling']:.3g}",
-            f"  engine scaling (2 independent SimPy processes vs 1): "
-            f"{eng['ratio']:.3g} [{eng['ratio_min']:.3g}, {eng['ratio_max']:.3g}]; "
-            f"speedup / engine scaling = {m['speedup_over_engine_scaling']:.3g}"]
+            f"scaling = {m['speedup_over_raw_scaling']:.3g}"]
 
 
 def _rng_floor_lines(m: dict[str, Any]) -> list[str]:
@@ -104,6 +106,11 @@ def _load_line(m: dict[str, Any]) -> str:
             f"0.25 cores); ratio over the quiet repeats: {'-' if q is None else f'{q:.3g}'}")
 
 
+def _loads(x: list[float] | None) -> str:
+    """Load averages (1, 5, 15 min) with 2 decimals, ``-`` where the platform has none."""
+    return "-" if x is None else "[" + ", ".join(f"{v:.2f}" for v in x) + "]"
+
+
 def _summary(result: dict[str, Any]) -> str:
     rows = [("name", "a (median [min, max])", "b (median [min, max])", "ratio [min, max]",
              "target", "met")]
@@ -135,7 +142,7 @@ def table(result: dict[str, Any]) -> str:
     out.append("")
     out.append(f"machine: {mc['cpu_model']}, {mc['cpu_count']} CPUs, {mc['platform']}, "
                f"Python {mc['python']}, numpy {mc['numpy']}, simpy {mc['simpy']}; load "
-               f"average {mc['load_average']} -> {mc['load_average_end']}")
+               f"average {_loads(mc['load_average'])} -> {_loads(mc['load_average_end'])}")
     out.append(f"{'QUICK run (small sizes): not the figures to quote; ' if result['quick'] else ''}"
                f"{result['wall_time_s']:.1f} s in all")
     return "\n".join(out)

@@ -1,7 +1,7 @@
 """Tests of the benchmark suite (aoi_des.bench, ``aoi-des bench``).
 
 * the command: ``aoi-des bench --quick --json --out FILE`` runs once (about
-  a minute) and reports the twelve measurements with numeric ratios and
+  a minute) and reports the thirteen measurements with numeric ratios and
   targets; nothing is asserted about speed (the importance-sampling record's
   variance-reduction factors must exceed 1: a property of the estimator, not of
   the machine; the randomized-policy record's ratios and verdict must follow
@@ -36,7 +36,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import aoi_des
-from aoi_des.bench import importance, processes, randomized, timing
+from aoi_des.bench import importance, machine, processes, randomized, timing
 from aoi_des.bench import suite as bench
 from aoi_des.bench.processes import child_command
 from aoi_des.cli.bench import table
@@ -64,13 +64,13 @@ def quick(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, Any], Pat
     return json.loads(buf.getvalue()), out
 
 
-def test_quick_json_reports_all_twelve(quick: tuple[dict[str, Any], Path]) -> None:
+def test_quick_json_reports_all_thirteen(quick: tuple[dict[str, Any], Path]) -> None:
     res, _ = quick
     names = [m["name"] for m in res["measurements"]]
     assert names == list(bench.MEASUREMENTS)
     assert names == ["simpy_overhead", "event_vs_slot", "vectorized_vs_simpy",
                      "vectorized_vs_rng_floor", "importance_sampling", "randomized_policy",
-                     "closed_loop", "parallel_speedup",
+                     "closed_loop", "parallel_speedup", "parallel_ceiling",
                      "memory_per_replication",
                      "planner", "scalar_transmission", "end_to_end"]
     for m in res["measurements"]:
@@ -105,8 +105,18 @@ def test_quick_event_vs_slot_identical_and_counts(quick: tuple[dict[str, Any], P
     so = m["simpy_overhead"]
     assert so["b"]["events_counted"] == so["b"]["events"] \
         == so["a"]["events_per_replication"] * so["a"]["replications"]
-    for base in ("raw_machine_scaling", "engine_scaling"):
-        assert math.isfinite(m["parallel_speedup"][base]["ratio"])
+    ps, pc = m["parallel_speedup"], m["parallel_ceiling"]
+    assert math.isfinite(ps["raw_machine_scaling"]["ratio"])
+    # The speedup's target is 0.95 of the ceiling measured in the same run, and its
+    # fraction of the ceiling follows from the two rows' samples, repeat by repeat.
+    assert ps["target"] == pytest.approx(0.95 * pc["ratio"])
+    assert ps["ceiling"] == pc["ratio"]
+    speedup = [x / y for x, y in zip(ps["a"]["samples"], ps["b"]["samples"], strict=True)]
+    ceiling = [x / y for x, y in zip(pc["a"]["samples"], pc["b"]["samples"], strict=True)]
+    fraction = [x / y for x, y in zip(speedup, ceiling, strict=True)]
+    assert ps["fraction_of_ceiling_samples"] == pytest.approx(fraction)
+    assert pc["speedup_over_ceiling"] == ps["fraction_of_ceiling"]
+    assert pc["a"]["replications"] == pc["b"]["replications"] == ps["a"]["replications"]
     assert m["end_to_end"]["a"]["status"] == "complete"
     assert m["end_to_end"]["b"]["status"] == "complete"
 
@@ -244,6 +254,21 @@ def test_out_file_and_table(quick: tuple[dict[str, Any], Path]) -> None:
     assert "QUICK" in text
 
 
+def test_rows_measured_together_run_together() -> None:
+    assert bench._check_names(["parallel_ceiling"]) == ["parallel_speedup"]
+    assert bench._check_names(["planner", "parallel_speedup"]) == ["parallel_speedup",
+                                                                    "planner"]
+    with pytest.raises(ValueError, match="nope"):
+        bench._check_names(["nope"])
+
+
+def test_load_averages_have_two_decimals() -> None:
+    loads = machine.load_average()
+    if loads is None:
+        pytest.skip("no load averages on this platform")
+    assert len(loads) == 3 and all(round(x, 2) == x for x in loads)
+
+
 def test_unknown_measurement_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["bench", "--only", "nope"]) == 2
     err = capsys.readouterr().err
@@ -287,6 +312,17 @@ def test_busy_child_imports_no_numerical_library() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, timeout=60).stdout
     assert out.strip() == "[]"
+
+
+def test_split_engine_processes_run_every_share(paper_plan: Any, tmp_path: Path) -> None:
+    plan = paper_plan(3000, "dp")
+    path = processes.plan_file(plan, tmp_path)
+    assert 0.0 < processes.split_engine_processes(2, path, 10) < 60.0
+    # A share is the replications START.. of the full run, not a run of its own.
+    p = subprocess.run(child_command("engine", str(path), "3", "--start", "7"), input="go\n",
+                       capture_output=True, text=True, check=True, timeout=60)
+    ready, seconds = p.stdout.split()
+    assert ready == "ready" and float(seconds) > 0.0
 
 
 def test_unknown_child_is_a_usage_error() -> None:
