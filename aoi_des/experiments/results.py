@@ -334,13 +334,14 @@ def replications_table(results: Mapping[str, ChunkResult], task_names: Sequence[
             "replication": res.replication, "total_aoi": res.total_aoi}
         for k, tn in enumerate(names):
             cols[f"task_aoi_{tn}"] = res.task_aoi[:, k]
-        peak = res.peak_aoi.astype(np.int32) if res.peak_aoi.size and \
+        peak = res.peak_aoi.astype(np.int32, copy=False) if res.peak_aoi.size and \
             res.peak_aoi.max() < 2**31 else res.peak_aoi
         for k, tn in enumerate(names):
             cols[f"peak_aoi_{tn}"] = peak[:, k]
-        cols.update(attempted=res.attempted.astype(np.int32),
-                    successful=res.successful.astype(np.int32),
-                    delivered=res.delivered.astype(np.int32), log_weight=res.log_weight)
+        cols.update(attempted=res.attempted.astype(np.int32, copy=False),
+                    successful=res.successful.astype(np.int32, copy=False),
+                    delivered=res.delivered.astype(np.int32, copy=False),
+                    log_weight=res.log_weight)
         if pooled:
             m = per_order.get(name)
             cols["order"] = pd.array(res.replication // m if m else [None] * len(res),

@@ -28,6 +28,12 @@ COLUMNS = ("replication", "total_aoi", "task_aoi", "peak_aoi", "attempted", "suc
             "delivered", "log_weight")
 
 
+def _dtype(column: str) -> type:
+    if column in ("peak_aoi", "attempted", "successful", "delivered"):
+        return np.int32
+    return np.float64 if column == "log_weight" else np.int64
+
+
 class MemorySink:
     """Keeps every policy's records in memory (the driver's sink for ``simulate``).
 
@@ -46,16 +52,28 @@ class MemorySink:
         self.orders: dict[Any, dict[int, OrderInfo]] = {}
 
     def _allocate(self, key: Any, n: int, like: ChunkResult) -> dict[str, np.ndarray]:
-        """Columns of ``n`` rows for a job (the shapes of ``like``), keeping what they hold."""
-        old = self.columns.get(key)
-        new = {c: np.zeros((n, *getattr(like, c).shape[1:]), dtype=getattr(like, c).dtype)
-               for c in COLUMNS}
-        if old is not None:
-            have = len(old["replication"])
-            for c in COLUMNS:
-                new[c][:have] = old[c]
-        self.columns[key] = new
-        return new
+        """Columns of ``n`` rows for a job (the shapes of ``like``), keeping what they hold.
+
+        A column grows in place where it can (``realloc``: no second copy
+        alive while it grows). The counters are int32 and the peaks int32
+        while they fit: the dtypes of the replications table, which then
+        takes the columns as they are.
+        """
+        cols = self.columns.get(key)
+        if cols is None:
+            cols = {c: np.zeros((n, *getattr(like, c).shape[1:]), dtype=_dtype(c))
+                    for c in COLUMNS}
+            self.columns[key] = cols
+            return cols
+        for c in COLUMNS:
+            shape = (n, *cols[c].shape[1:])
+            try:
+                cols[c].resize(shape, refcheck=True)
+            except ValueError:  # a view of it is alive: copy
+                grown = np.zeros(shape, dtype=cols[c].dtype)
+                grown[:len(cols[c])] = cols[c]
+                cols[c] = grown
+        return cols
 
     def reserve(self, jobs: Sequence[Job], replications: int) -> None:
         for j in jobs:
@@ -66,6 +84,9 @@ class MemorySink:
         cols = self.columns.get(job.key)
         if cols is None or len(cols["replication"]) < b:
             cols = self._allocate(job.key, max(b, self.capacity.get(job.key, 0)), chunk)
+        if cols["peak_aoi"].dtype != np.int64 and chunk.peak_aoi.size \
+                and int(chunk.peak_aoi.max()) >= 2**31:
+            cols["peak_aoi"] = cols["peak_aoi"].astype(np.int64)
         for c in COLUMNS:
             cols[c][a:b] = getattr(chunk, c)
         self.engine[job.key] = chunk.engine
