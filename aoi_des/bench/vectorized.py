@@ -3,15 +3,19 @@
 ``vectorized_vs_simpy``
     Replications per second of the vectorized engine over the SimPy engine
     (both through :func:`aoi_des.engines.chunk.simulate_chunk`, random
-    streams included). Target: at least 200.
+    streams included). Target (issue 13): at least 300.
 ``vectorized_vs_rng_floor``
-    Time per replication of the vectorized engine over the floor: one
-    PCG64 Generator drawing the same ``R x n_draws`` uniforms in one call.
-    That floor ignores the per-replication streams the engine must honour
-    (results independent of chunking), so the per-replication-Generator
-    floor (``R`` Generators, each drawing ``n_draws``) is reported too, with
-    the engine's split between computing the uniforms and the AoI. Target:
-    at most 3 times the single-Generator floor.
+    Time per replication of the vectorized engine over the floor: numpy
+    drawing the very uniforms the engine reads, in bulk, as the streams
+    define them (:mod:`aoi_des.engines.streams`): one Generator per block of
+    ``B`` replications, seeded from its SeedSequence, drawing its ``n B``
+    uniforms in one call into a reused buffer (so the floor pays neither
+    page faults nor memory traffic that a kernel working in cache avoids).
+    Reported with it: one Generator drawing ``R x n`` uniforms in one call
+    (the floor before the block streams, which ignored seeding), one
+    Generator per replication (the former stream definition) and the
+    engine's split between materializing the uniforms and the AoI. Target
+    (issue 13): at most 2 times the floor.
 """
 
 from __future__ import annotations
@@ -25,10 +29,9 @@ import numpy as np
 
 from aoi_des import Plan
 from aoi_des.engines.chunk import simulate_chunk
-from aoi_des.engines.streams import sensing_uniforms
+from aoi_des.engines.streams import BLOCK_SIZE, block_generator, sensing_uniforms
 from aoi_des.engines.vectorized import compile_plan, simulate_uniforms
 
-from .simpy_engine import replication_rngs
 from .sizes import SEED, Sizes
 from .timing import interleave, ratios, record, side, stats
 
@@ -55,16 +58,24 @@ def vectorized_vs_simpy(plan: Plan, s: Sizes) -> dict[str, Any]:
              replications=s.vectorized_replications),
         side("SimPy", "replications/s", [1 / x for x in b], load=b.other_load,
              replications=s.des_replications),
-        ratios(b, a), 200.0, ">=", "x")
+        ratios(b, a), 300.0, ">=", "x")
 
 
 def vectorized_vs_rng_floor(plan: Plan, s: Sizes) -> dict[str, Any]:
-    """The ``vectorized_vs_rng_floor`` record: engine / one Generator, per replication."""
+    """The ``vectorized_vs_rng_floor`` record: engine / numpy drawing its uniforms."""
     cp = compile_plan(plan)
     R, n = s.vectorized_replications, cp.n_draws
+    B = BLOCK_SIZE
     engine = _chunk_timer(plan, R, "vectorized")
 
     def floor() -> float:
+        buf = np.empty((n, B))
+        t = time.perf_counter()
+        for b in range(-(-R // B)):
+            block_generator(SEED, b).random(out=buf)
+        return (time.perf_counter() - t) / R
+
+    def one_generator() -> float:
         g = np.random.Generator(np.random.PCG64(SEED))
         t = time.perf_counter()
         g.random((R, n))
@@ -72,9 +83,10 @@ def vectorized_vs_rng_floor(plan: Plan, s: Sizes) -> dict[str, Any]:
 
     def per_generator() -> float:
         m = s.per_generator_replications
+        Gen, PCG64, SeedSequence = np.random.Generator, np.random.PCG64, np.random.SeedSequence
         t = time.perf_counter()
-        for rng in replication_rngs(0, m):
-            rng.random(n)
+        for r in range(m):
+            Gen(PCG64(SeedSequence(SEED, spawn_key=(r, 0)))).random(n)
         return (time.perf_counter() - t) / m
 
     def uniforms() -> float:
@@ -89,22 +101,32 @@ def vectorized_vs_rng_floor(plan: Plan, s: Sizes) -> dict[str, Any]:
         simulate_uniforms(cp, U)
         return (time.perf_counter() - t) / R
 
-    a, b, c, u, v = interleave([engine, floor, per_generator, uniforms, aoi_part], s.repeats)
+    a, b, c, g, u, v = interleave([engine, floor, per_generator, one_generator, uniforms,
+                                   aoi_part], s.repeats)
     return record(
-        "vectorized_vs_rng_floor", "time per replication: vectorized engine / one PCG64 "
-                                   "Generator drawing the same R x n uniforms in one call",
+        "vectorized_vs_rng_floor", "time per replication: vectorized engine / numpy drawing "
+                                   "the same uniforms in bulk (one Generator per block of "
+                                   f"{B} replications, n B uniforms per call)",
         side("vectorized (simulate_chunk)", "us/replication", a, 1e6, replications=R,
              draws_per_replication=n),
-        side("floor: one Generator, R x n in one call", "us/replication", b, 1e6),
-        ratios(a, b), 3.0, "<=", "x",
-        per_generator_floor=side("floor: one Generator per replication (replication_streams "
-                                 "+ random(n))", "us/replication", c, 1e6,
+        side(f"floor: the block streams, one Generator per {B} replications, n B uniforms "
+             "per call", "us/replication", b, 1e6, block_size=B),
+        ratios(a, b), 2.0, "<=", "x",
+        single_generator_floor=side("one Generator, R x n in one call (no seeding, one "
+                                    "array)", "us/replication", g, 1e6),
+        ratio_vs_single_generator_floor=statistics.median(ratios(a, g)),
+        per_generator_floor=side("one Generator per replication (SeedSequence(seed, "
+                                 "spawn_key=(r, 0)) + random(n): the former streams)",
+                                 "us/replication", c, 1e6,
                                  replications=s.per_generator_replications),
         ratio_vs_per_generator_floor=statistics.median(ratios(a, c)),
         breakdown={"sensing_uniforms": stats(u, 1e6), "simulate_uniforms": stats(v, 1e6),
-                   "unit": "us/replication"},
-        notes="the engine must give replication r the numbers of its own stream "
-              "(SeedSequence(seed, spawn_key=(r, 0))), which sensing_uniforms computes with a "
-              "numpy transcription of SeedSequence and PCG64: the one-Generator floor is a "
-              "bound the design cannot reach, the per-replication-Generator floor is what it "
-              "replaces")
+                   "unit": "us/replication",
+                   "note": "the two steps apart: the (R, n) uniforms materialized "
+                           "(streams.sensing_uniforms), then the AoI from that matrix "
+                           "(vectorized.simulate_uniforms); the engine fuses them in passes "
+                           "of a few blocks kept in cache"},
+        notes="the floor draws the uniforms replication r reads (element i B + r mod B of "
+              "block r // B's stream) exactly as the engine does, without the AoI; the "
+              "engine's excess over it is its kernel (one reduction per cycle over its "
+              "attempts' rows, table look-ups per task)")

@@ -208,9 +208,9 @@ def draw_uniforms(compiled: CompiledPlan, sensing_rngs: Iterable[Any]) -> NDArra
 # delivered by T is two look-ups: its total and its peak.
 _GROUP = 8
 _NONE = np.int64(-(2**62))  # "no candidate" of a peak (any real candidate is larger)
-#: Uniforms per pass of :func:`simulate_replications` (1 MiB of float64): a
+#: Uniforms per pass of :func:`simulate_replications` (2 MiB of float64): a
 #: pass's uniforms stay in a core's cache between their drawing and their use.
-PASS_DRAWS = 2**17
+PASS_DRAWS = 2**18
 
 
 def _group_tables(generation: IntArray, delivery: IntArray, horizon: int
@@ -265,6 +265,7 @@ class _Kernel:
     groups: tuple[tuple[tuple[int, _Group], ...], ...]
     steps: tuple[tuple[int, int, int, float, int, int], ...]
     n_groups: int
+    late: bool
 
 
 def _kernel(cp: CompiledPlan) -> _Kernel:
@@ -295,7 +296,7 @@ def _kernel(cp: CompiledPlan) -> _Kernel:
         tasks.append(tuple(groups))
     steps = tuple((i, int(cp.draw_start[i]), int(cp.attempts[i]),
                    float(cp.cycle_probability[i]), *where[i]) for i in sorted(where))
-    return _Kernel(tuple(tasks), steps, row)
+    return _Kernel(tuple(tasks), steps, row, any(w[0] < 0 for w in where.values()))
 
 
 class _Out(NamedTuple):
@@ -303,20 +304,23 @@ class _Out(NamedTuple):
 
     task_aoi: IntArray    # (N, M)
     peak: IntArray        # (N, M)
+    total: IntArray
     successful: IntArray
     delivered: IntArray
     log_weight: NDArray[np.float64]
 
     @classmethod
     def empty(cls, n_tasks: int, size: int) -> _Out:
-        return cls(np.empty((n_tasks, size), dtype=np.int64),
-                   np.empty((n_tasks, size), dtype=np.int64), np.empty(size, dtype=np.int64),
-                   np.empty(size, dtype=np.int64), np.empty(size))
+        def ints(*shape: int) -> IntArray:
+            return np.empty(shape, dtype=np.int64)
+
+        return cls(ints(n_tasks, size), ints(n_tasks, size), ints(size), ints(size), ints(size),
+                   np.empty(size))
 
     def part(self, cols: slice) -> _Out:
         """Views of the replications ``cols``."""
-        return _Out(self.task_aoi[:, cols], self.peak[:, cols], self.successful[cols],
-                    self.delivered[cols], self.log_weight[cols])
+        return _Out(self.task_aoi[:, cols], self.peak[:, cols], self.total[cols],
+                    self.successful[cols], self.delivered[cols], self.log_weight[cols])
 
 
 def _aoi_from_patterns(cp: CompiledPlan, kern: _Kernel, P: NDArray[np.uint8],
@@ -355,12 +359,12 @@ def _block_totals(cp: CompiledPlan, kern: _Kernel, D: NDArray[np.float64], tilt:
     and the log-weight is summed cycle by cycle in plan order, as the SimPy
     engine sums it.
     """
-    task_aoi, peak, successful, delivered, log_w = out
+    task_aoi, peak, total, successful, delivered, log_w = out
     m, _, W = D.shape
     # Row r: the patterns of group r. Every group's first cycle (bit 1)
     # comes first in plan order and writes its row whole.
     P = np.empty((kern.n_groups, m * W), dtype=np.uint8)
-    late = np.zeros(m * W, dtype=np.int64)
+    late = np.zeros(m * W, dtype=np.int64) if kern.late else None
     s = np.empty((m, W), dtype=bool)
     s8 = s.reshape(-1).view(np.uint8)
     tmp = np.empty(m * W, dtype=np.uint8)
@@ -384,13 +388,19 @@ def _block_totals(cp: CompiledPlan, kern: _Kernel, D: NDArray[np.float64], tilt:
             _record(row, bit, s8, P, late, tmp)
     _aoi_from_patterns(cp, kern, P, task_aoi, peak)
     np.sum(np.bitwise_count(P), axis=0, dtype=np.int64, out=delivered)
-    np.add(delivered, late, out=successful)
+    # Summed here, while the pass's results are in cache.
+    np.sum(task_aoi, axis=0, out=total)
+    if late is None:
+        np.copyto(successful, delivered)
+    else:
+        np.add(delivered, late, out=successful)
 
 
 def _record(row: int, bit: int, success: NDArray[np.uint8], P: NDArray[np.uint8],
-            late: IntArray, tmp: NDArray[np.uint8]) -> None:
+            late: IntArray | None, tmp: NDArray[np.uint8]) -> None:
     """Set the cycle's bit in its group's patterns where it succeeded (or count it late)."""
     if row < 0:
+        assert late is not None
         late += success
     elif bit == 1:
         P[row] = success
@@ -400,10 +410,10 @@ def _record(row: int, bit: int, success: NDArray[np.uint8], P: NDArray[np.uint8]
 
 
 def _totals(cp: CompiledPlan, out: _Out, tilted: bool) -> BlockTotals:
-    task_aoi, peak, successful, delivered, log_w = out
+    task_aoi, peak, total, successful, delivered, log_w = out
     R = successful.size
     return BlockTotals(
-        total_aoi=task_aoi.sum(axis=0),
+        total_aoi=total,
         task_aoi=task_aoi.T,
         peak_aoi=peak.T,
         attempted=np.full(R, int(cp.attempted.sum()), dtype=np.int64),
