@@ -28,8 +28,11 @@ tilt is the identity and the estimator is the naive one.
 
 Random numbers: under the tilt a replication draws one uniform ``v_i`` per
 executed cycle from its sensing stream (:mod:`aoi_des.engines.streams`), in
-plan order; update ``i`` fails iff ``v_i < q~_i``. Both engines follow this
-rule, so they give identical outcomes and weights.
+plan order: ``v_i`` is its ``i``-th sensing uniform, element ``i B + (r mod
+B)`` of its block's stream, read one at a time by the SimPy engine and as
+row ``i`` of the block's ``(n, B)`` draw by the vectorized one. Update ``i``
+fails iff ``v_i < q~_i``. Both engines follow this rule, so they give
+identical outcomes and weights.
 
 References
 ----------
