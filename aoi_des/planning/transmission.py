@@ -40,6 +40,7 @@ import math
 from collections import OrderedDict
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass
+from itertools import accumulate
 from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
@@ -354,6 +355,7 @@ def transmission_profile_scalar(
     snr_hist: list[float] = [] if resume is None else resume.snr_db[:, 0].tolist()
     cum_hist: list[float] = [0.0] if resume is None else resume.cum_bits[:, 0].tolist()
     s, z, cum = s_hist[-1], z_hist[-1], cum_hist[-1]
+    flown = len(bits_hist)
     gs = gz = gs_next = gz_next = 0.0
     if grad is not None:
         snr_now, gs, gz = grad(s, z)
@@ -371,7 +373,6 @@ def transmission_profile_scalar(
         bits_hist.append(b)
         snr_hist.append(snr_now)
         cum = cum + b
-        cum_hist.append(cum)
         if grad is None:
             gs = (snr(s + h, z) - snr(s - h, z)) / (2 * h)
             gz = (snr(s, z + h) - snr(s, z - h)) / (2 * h)
@@ -385,16 +386,22 @@ def transmission_profile_scalar(
         nz = min(max(z + step * gz / norm, h0), h1)
         dz = nz - zb
         r = hypot(ns, dz)
-        if r < sep and r > 0:
-            ns, nz = ns * sep / r, zb + dz * sep / r
-        nz = min(max(nz, h0), h1)
-        dz = nz - zb
-        if hypot(ns, dz) < sep - 1e-9:
-            ns = (1.0 if ns >= 0 else -1.0) * sqrt(max(sep * sep - dz * dz, 0.0))
+        # Outside the separation disc, the clipped point needs no push-out and
+        # passes the checks below (r >= sep, h0 <= nz <= h1): they are made
+        # only for a point that was pushed out or shortened to one step.
+        moved = r < sep
+        if moved:
+            if r > 0:
+                ns, nz = ns * sep / r, zb + dz * sep / r
+            nz = min(max(nz, h0), h1)
+            dz = nz - zb
+            if hypot(ns, dz) < sep - 1e-9:
+                ns = (1.0 if ns >= 0 else -1.0) * sqrt(max(sep * sep - dz * dz, 0.0))
         mv = hypot(ns - s, nz - z)
         if mv > step * (1 + 1e-9):
             ns, nz = s + (ns - s) * step / mv, z + (nz - z) * step / mv
-        bad = hypot(ns, nz - zb) < sep - 1e-6 or nz < h0 - 1e-9 or nz > h1 + 1e-9
+            moved = True
+        bad = moved and (hypot(ns, nz - zb) < sep - 1e-6 or nz < h0 - 1e-9 or nz > h1 + 1e-9)
         # The SNR (and gradient) at the accepted point is the next slot's:
         # computed once.
         if bad:
@@ -415,7 +422,9 @@ def transmission_profile_scalar(
         s=np.array(s_hist)[:, None], z=np.array(z_hist)[:, None],
         bits=np.array(bits_hist, dtype=float).reshape(-1, 1),
         snr_db=np.array(snr_hist, dtype=float).reshape(-1, 1),
-        cum_bits=np.array(cum_hist)[:, None], converged=np.array([converged]),
+        # The running sums of the loop (cum = cum + b), in the same order.
+        cum_bits=np.array(cum_hist + list(accumulate(bits_hist[flown:], initial=cum_hist[-1]))[1:]
+                          )[:, None], converged=np.array([converged]),
         tail_bits=np.array([plane_bits_per_slot_scalar(scenario, s, z)]),
     )
 
