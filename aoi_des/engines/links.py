@@ -23,9 +23,10 @@ ends at the delivery instant; :func:`make_link` builds the one a replication
 uses. The block-fading links read their random numbers from the
 replication's channel stream (:mod:`aoi_des.engines.streams`: one
 Generator per replication, unlike the sensing streams, which come in blocks
-of replications; only this SimPy model reads it): per block in time order, the state uniform (LoS iff ``u < Pr_L``), then
-``X = sigma * standard_normal()`` when shadowing is used; blocks without a
-transmission slot draw nothing.
+of replications; only this SimPy model reads it): per block in time order,
+the state uniform (LoS iff ``u < Pr_L``), then ``X = sigma *
+standard_normal()`` when shadowing is used; blocks without a transmission
+slot draw nothing.
 
 References
 ----------

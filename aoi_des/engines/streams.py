@@ -57,6 +57,7 @@ its replications build no channel stream.
 from __future__ import annotations
 
 import functools
+import threading
 from collections.abc import Sequence
 from typing import Any, Protocol
 
@@ -163,16 +164,22 @@ class _Block:
 
     def __init__(self, seed: int, block: int) -> None:
         self._gen = block_generator(seed, block)
+        self._lock = threading.Lock()
         self.rows = np.empty((0, BLOCK_SIZE))
 
     def ensure(self, rows: int) -> None:
         """Draw the block's stream on to at least ``rows`` rows (doubling, so O(log) draws)."""
-        have = self.rows.shape[0]
-        if rows > have:
-            new = max(rows, 2 * have, _FIRST_ROWS)
-            # The generator continues where it stopped: rows have..new-1 are
-            # elements have B .. new B - 1 of the block's stream.
-            self.rows = np.concatenate([self.rows, self._gen.random((new - have, BLOCK_SIZE))])
+        if rows <= self.rows.shape[0]:
+            return
+        # Readers in other threads (a threaded backend) may extend it too:
+        # the generator must continue from the rows already kept.
+        with self._lock:
+            have = self.rows.shape[0]
+            if rows > have:
+                new = max(rows, 2 * have, _FIRST_ROWS)
+                # Rows have..new-1 are elements have B .. new B - 1 of the stream.
+                extra = self._gen.random((new - have, BLOCK_SIZE))
+                self.rows = np.concatenate([self.rows, extra])
 
 
 @functools.lru_cache(maxsize=_KEPT_BLOCKS)
