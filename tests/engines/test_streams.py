@@ -102,6 +102,21 @@ def test_reader_grows_past_its_first_rows_and_agrees_with_bulk_draws() -> None:
                                   block_uniforms(seed, 5, n)[:, r % B + 1])
 
 
+def test_readers_in_threads_extend_a_block_consistently() -> None:
+    from concurrent.futures import ThreadPoolExecutor
+    seed, n = 2**33 + 1, 500     # a block no other test reads, extended many times
+
+    def read(r: int) -> list[float]:
+        s = SensingStream(seed, r)
+        return [s.random() for _ in range(n)]
+
+    with ThreadPoolExecutor(4) as pool:
+        got = list(pool.map(read, range(8)))
+    ref = block_uniforms(seed, 0, n)
+    for r, values in enumerate(got):
+        np.testing.assert_array_equal(values, ref[:, r])
+
+
 def test_sensing_uniforms_rows_are_the_replications_streams() -> None:
     U = sensing_uniforms(3, B - 5, 2 * B + 9, 7)
     assert U.shape == (B + 14, 7)
