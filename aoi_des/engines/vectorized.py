@@ -307,20 +307,25 @@ class _Out(NamedTuple):
     total: IntArray
     successful: IntArray
     delivered: IntArray
+    attempted: IntArray
     log_weight: NDArray[np.float64]
 
     @classmethod
     def empty(cls, n_tasks: int, size: int) -> _Out:
-        def ints(*shape: int) -> IntArray:
-            return np.empty(shape, dtype=np.int64)
-
-        return cls(ints(n_tasks, size), ints(n_tasks, size), ints(size), ints(size), ints(size),
-                   np.empty(size))
+        # The integer columns are rows of one array: an allocation of 4 MiB or
+        # more gets transparent huge pages (numpy asks for them), and its
+        # first writes then fault once per 2 MiB instead of once per 4 KiB,
+        # which on a virtual machine costs as much as the AoI kernel.
+        N = n_tasks
+        ints = np.empty((2 * N + 4, size), dtype=np.int64)
+        return cls(ints[:N], ints[N:2 * N], ints[2 * N], ints[2 * N + 1], ints[2 * N + 2],
+                   ints[2 * N + 3], np.empty(size))
 
     def part(self, cols: slice) -> _Out:
         """Views of the replications ``cols``."""
         return _Out(self.task_aoi[:, cols], self.peak[:, cols], self.total[cols],
-                    self.successful[cols], self.delivered[cols], self.log_weight[cols])
+                    self.successful[cols], self.delivered[cols], self.attempted[cols],
+                    self.log_weight[cols])
 
 
 def _aoi_from_patterns(cp: CompiledPlan, kern: _Kernel, P: NDArray[np.uint8],
@@ -359,7 +364,7 @@ def _block_totals(cp: CompiledPlan, kern: _Kernel, D: NDArray[np.float64], tilt:
     and the log-weight is summed cycle by cycle in plan order, as the SimPy
     engine sums it.
     """
-    task_aoi, peak, total, successful, delivered, log_w = out
+    task_aoi, peak, total, successful, delivered, _, log_w = out
     m, _, W = D.shape
     # Row r: the patterns of group r. Every group's first cycle (bit 1)
     # comes first in plan order and writes its row whole.
@@ -410,13 +415,14 @@ def _record(row: int, bit: int, success: NDArray[np.uint8], P: NDArray[np.uint8]
 
 
 def _totals(cp: CompiledPlan, out: _Out, tilted: bool) -> BlockTotals:
-    task_aoi, peak, total, successful, delivered, log_w = out
+    task_aoi, peak, total, successful, delivered, attempted, log_w = out
     R = successful.size
+    attempted.fill(int(cp.attempted.sum()))
     return BlockTotals(
         total_aoi=total,
         task_aoi=task_aoi.T,
         peak_aoi=peak.T,
-        attempted=np.full(R, int(cp.attempted.sum()), dtype=np.int64),
+        attempted=attempted,
         successful=successful,
         delivered=delivered,
         log_weight=log_w if tilted else np.zeros(R),
