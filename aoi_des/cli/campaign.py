@@ -58,7 +58,7 @@ def cmd_show(args: argparse.Namespace) -> int:
     print(f"campaign {c.name!r} ({c.id})" + (f": {c.description}" if c.description else ""))
     print(f"  scenario {c.scenario_source}, overrides {c.overrides or '{}'}")
     print(f"  policies {', '.join(c.policies)}; link {c.link}; engine {c.engine}; "
-          f"seed {c.seed}; replications {rule}")
+          f"seed {c.seed}; replications {rule}; the store keeps {c.keep}")
     tilt = "" if c.tilt is None else f", tilt {c.tilt:g} failed updates per replication"
     print(f"  estimator {c.estimator}{tilt}; randomized policies: "
           f"{c.replications_per_order} replications per task order")

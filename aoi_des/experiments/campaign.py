@@ -42,6 +42,7 @@ File format
     # ... or sequential stopping on the total AoI of each (point, policy):
     # relative_half_width = 0.005, min = 200, max = 20000, batch = 200,
     # confidence = 0.95
+    keep = "summary"                  # optional: summary | rows (what the store keeps)
 
 ``scale = "log1m"`` spaces the values evenly in ``log10(1 - x)``: the
 example gives ``1 - 10**[-1, -1.5, ..., -4]`` = 0.9, 0.968..., 0.99, ...,
@@ -58,6 +59,12 @@ between neighbouring points are paired. A randomized policy (``random``,
 ``r``, order ``k`` drawn from the stream of ``(seed, k)`` (the same order
 streams at every point) and planned on the workers; its intervals are
 computed from the order means (:mod:`aoi_des.engines.pool`).
+
+``keep = "summary"`` (the default) stores only the accumulators of the
+estimates (:mod:`aoi_des.experiments.summary`): the store's size and the
+run's memory do not grow with the replication count, and summaries, paired
+differences and status are those of the rows; ``keep = "rows"`` stores
+every replication's row as well, for ``campaign export``.
 """
 
 from __future__ import annotations
@@ -108,12 +115,17 @@ from aoi_des.planning.policies import POLICIES
 TOP_KEYS = ("name", "description", "scenario", "overrides", "grid", "points", "policies",
             "link", "engine", "estimator", "tilt", "replications_per_order", "seed",
             "replications")
-REPLICATION_KEYS = ("count", "relative_half_width", "min", "max", "batch", "confidence")
+REPLICATION_KEYS = ("count", "relative_half_width", "min", "max", "batch", "confidence",
+                    "keep")
+#: What a campaign's store keeps (``[replications] keep``): only the accumulators
+#: of the estimates (the default), or every replication's row as well.
+KEEP = ("summary", "rows")
 #: Version of the definition layout hashed into stores (bump when its meaning
 #: changes). 2: the policies of a point stop together (the stopping rule is
 #: judged on all of them). 3: the estimator (naive or importance sampling).
 #: 4: randomized policies sample their order per group of replications.
-DEFINITION_VERSION = 4
+#: 5: ``keep`` (summary or rows).
+DEFINITION_VERSION = 5
 
 
 @dataclass(frozen=True)
@@ -164,6 +176,7 @@ class Campaign:
     estimator: str = "auto"
     tilt: float | None = None
     replications_per_order: int = DEFAULT_PER_ORDER
+    keep: str = "summary"
 
     @property
     def grid_columns(self) -> list[str]:
@@ -193,6 +206,7 @@ class Campaign:
             "replications_per_order": self.replications_per_order,
             "seed": self.seed,
             "replications": self.replications.record(),
+            "keep": self.keep,
         }
 
     @property
@@ -236,7 +250,7 @@ class Campaign:
             "policies": list(self.policies), "link": self.link, "engine": self.engine,
             "estimator": self.estimator, "tilt": self.tilt,
             "replications_per_order": self.replications_per_order,
-            "seed": self.seed, "replications": self.replications.record(),
+            "seed": self.seed, "replications": {**self.replications.record(), "keep": self.keep},
             "points": [{"point": p.index, "origin": p.origin, **p.grid} for p in self.points],
         }
 
@@ -293,6 +307,14 @@ def parse_replications(raw: Any) -> Replications:
         raise CampaignError("replications.min", lo, f"must be <= replications.max = {hi}")
     batch = _integer("replications", raw, "batch", 1) or lo
     return Replications(None, float(rhw), lo, hi, batch, float(conf))
+
+
+def parse_keep(raw: Mapping[str, Any]) -> str:
+    """``[replications] keep``: ``"summary"`` (default) or ``"rows"``."""
+    keep = raw.get("keep", "summary") if isinstance(raw, Mapping) else "summary"
+    if not isinstance(keep, str) or keep not in KEEP:
+        raise choice_error(CampaignError, "replications.keep", keep, KEEP, "choice")
+    return keep
 
 
 def _resolve_base(source: Any, base_dir: Path | None) -> tuple[dict[str, Any], str]:
@@ -477,6 +499,7 @@ def campaign_from_dict(
         raise CampaignError("replications", NO_VALUE, "missing table (e.g. [replications] "
                                                       "count = 1000)")
     reps = parse_replications(doc["replications"])
+    keep = parse_keep(doc["replications"])
     grid, extra = _grid_and_points(doc, overrides)
     base_plain = _base_with_overrides(base_doc, overrides, scenario_source)
     return Campaign(
@@ -484,7 +507,7 @@ def campaign_from_dict(
         scenario_source=scenario_source, base_doc=base_doc, overrides=overrides, grid=grid,
         extra_points=tuple(extra), policies=policies, link=link, engine=engine, seed=seed,
         replications=reps, points=expand_points(grid, extra, base_plain), estimator=estimator,
-        tilt=tilt, replications_per_order=per_order,
+        tilt=tilt, replications_per_order=per_order, keep=keep,
     )
 
 
@@ -557,6 +580,6 @@ def bundled_campaigns() -> list[str]:
             if "tasks" not in doc and "replications" in doc]
 
 
-__all__ = ["LINK_MODELS", "Campaign", "Point", "Replications", "bundled_campaigns",
+__all__ = ["KEEP", "LINK_MODELS", "Campaign", "Point", "Replications", "bundled_campaigns",
            "campaign_file", "campaign_from_dict", "expand_points", "load_campaign",
            "parse_replications"]

@@ -4,10 +4,18 @@ These functions only read (they work while a run is writing the store: WAL
 mode). Their tables have the columns of :mod:`aoi_des.experiments.results`,
 so a point of a campaign and ``simulate`` with the same scenario, policies,
 seed and rule give the same numbers under the same names.
+
+A summary-mode store (``[replications] keep = "summary"``) is read from its
+accumulators: the same status, summary and paired tables as the rows of the
+same campaign (means and intervals to rounding, about 1e-15 relative). Its
+paired differences are those folded while the policies of a point ran
+together: a policy that failed is paired over the replications before its
+failure only. It has no per-replication rows to export.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
@@ -18,13 +26,14 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from aoi_des.errors import CampaignError, FieldError, SimulationError, choice_error
+from aoi_des.errors import CampaignError, FieldError, SimulationError, StoreError, choice_error
 from aoi_des.experiments import output, storefile
 from aoi_des.experiments.estimators import SampleEstimator
-from aoi_des.experiments.replications import contiguous
 from aoi_des.experiments.results import (
     Expectation,
     PolicyDraws,
+    PolicySummary,
+    Tables,
     paired_difference,
     paired_record,
     summary_row,
@@ -32,6 +41,7 @@ from aoi_des.experiments.results import (
 )
 from aoi_des.experiments.stats import Estimate, Replications
 from aoi_des.experiments.store import CampaignStore, PlanRow, open_store
+from aoi_des.experiments.summary import IntMoments, JobSummary, Quantity, negated
 
 __all__ = [
     "EXPORT_FORMATS",
@@ -56,13 +66,18 @@ def _rule(definition: Mapping[str, Any]) -> Replications:
     return Replications(**definition.get("replications", {}))
 
 
+def _prefix(runs: list[tuple[int, int]]) -> int:
+    """Length of the stored prefix ``0..k-1`` of sorted runs ``[a, b)``."""
+    return runs[0][1] if runs and runs[0][0] == 0 else 0
+
+
 def _used_counts(store: CampaignStore) -> dict[tuple[int, str], int]:
     """Replications that count per (point, policy): the final count, or the stored prefix."""
-    idx = store.all_indices()
+    runs = store.done_runs()
     out = {}
     for p in store.plans():
         k = (p.point, p.policy)
-        prefix = contiguous(idx.get(k, np.zeros(0, dtype=np.int64)))
+        prefix = _prefix(runs.get(k, []))
         out[k] = int(p.replications) if p.status == "done" and p.replications else prefix
     return out
 
@@ -89,18 +104,18 @@ def campaign_status(store_path: str | Path) -> dict[str, Any]:
     with open_store(store_path) as st:
         meta = st.meta()
         reps = _rule(_definition(st))
-        idx = st.all_indices()
+        runs = st.done_runs()
         points = {p["point"]: p for p in st.points()}
         rows = []
         for p in st.plans():
-            got = idx.get((p.point, p.policy), np.zeros(0, dtype=np.int64))
-            prefix = contiguous(got)
+            got = runs.get((p.point, p.policy), [])
+            prefix = _prefix(got)
             needed = p.replications if p.status == "done" else \
                 (reps.count if not reps.sequential else max(reps.min, prefix))
             pt = points[p.point]
             rows.append({
                 "point": p.point, "policy": p.policy, "grid": pt["grid"],
-                "status": p.status, "stored": int(got.size), "contiguous": prefix,
+                "status": p.status, "stored": sum(b - a for a, b in got), "contiguous": prefix,
                 "needed": needed, "target_met": p.target_met,
                 "error": p.error or (pt["error"] if pt["status"] == "failed" else None),
             })
@@ -114,6 +129,7 @@ def campaign_status(store_path: str | Path) -> dict[str, Any]:
                 "source_hash", "numpy_version", "simpy_version", "root_seed", "created_at",
                 "started_at", "ended_at")},
             "replications_rule": reps.record(),
+            "keep": st.keep,
             "runs": [{k: v for k, v in r.items() if k != "record"} for r in st.runs()],
             "counts": {"pairs": len(rows), **counts, "replications_stored": st.count(),
                        "points": len(points),
@@ -150,16 +166,58 @@ def _draws(st: CampaignStore, p: PlanRow | None, key: tuple[int, str], stop: int
                        orders=st.orders(*key) if per else None)
 
 
-def _difference(a: PolicyDraws, b: PolicyDraws) -> Estimate:
+def _accumulated(st: CampaignStore, p: PlanRow | None, key: tuple[int, str], stop: int,
+                 conf: float, pairs: Mapping[str, Quantity]) -> PolicySummary:
+    """A (point, policy)'s accumulators of replications ``0..stop-1`` and its pairs."""
+    per = _sampling(p).get("replications_per_order")
+    return PolicySummary(_estimator(p, conf), st.summary(key[0], key[1], stop=stop),
+                         per_order=per, orders=st.orders(*key) if per else None,
+                         pairs=pairs)
+
+
+def _pairs_of(pairs: Mapping[tuple[str, str], Quantity], policy: str
+              ) -> dict[str, Quantity]:
+    """The paired differences ``policy - other`` at a point, by the other policy."""
+    out = {b: q for (a, b), q in pairs.items() if a == policy}
+    out.update({a: negated(q) for (a, b), q in pairs.items() if b == policy})
+    return out
+
+
+def _self_pair(x: PolicySummary) -> Quantity:
+    """The difference of a policy with itself: zeros over its replications (and orders)."""
+    q = x.summary.total
+    if q.orders is not None:
+        return Quantity(q.n, None, {k: [c, 0] for k, (c, _) in q.orders.items()})
+    return Quantity(q.n, IntMoments(q.n, 0, 0))
+
+
+def _tables(st: CampaignStore, plans: Mapping[tuple[int, str], PlanRow],
+            used: Mapping[tuple[int, str], int], conf: float) -> dict[tuple[int, str], Tables]:
+    """Every (point, policy)'s rows, or accumulators with their pairs (summary mode)."""
+    if st.keep != "summary":
+        return {k: _draws(st, plans.get(k), k, n, conf) for k, n in used.items()}
+    pairs = {pt: st.pairs(pt) for pt in {k[0] for k in used}}
+    out: dict[tuple[int, str], Tables] = {}
+    for k, n in used.items():
+        x = _accumulated(st, plans.get(k), k, n, conf, _pairs_of(pairs[k[0]], k[1]))
+        out[k] = dataclasses.replace(x, pairs={**x.pairs, k[1]: _self_pair(x)})
+    return out
+
+
+def _size(x: Tables) -> int:
+    return x.n if isinstance(x, PolicySummary) else len(x.total)
+
+
+def _difference(a: Tables, b: Tables, name: str | None = None) -> Estimate:
     try:
-        return paired_difference(a, b)
+        return paired_difference(a, b, name)
     except FieldError as e:  # the policies of a point were sampled differently
         return Estimate(0, math.nan, math.nan, math.nan, math.nan, math.nan, math.nan,
                         a.estimator.confidence, a.estimator.name, reliable=False, note=e.reason)
 
 
-def _summary_row(p: PlanRow, pt: Mapping[str, Any], cols: list[str], x: PolicyDraws,
-                 ref: PolicyDraws, reference: str) -> dict[str, Any]:
+def _summary_row(p: PlanRow, pt: Mapping[str, Any], cols: list[str], x: Tables,
+                 ref: Tables, reference: str) -> dict[str, Any]:
     expected = None if p.expected_exact is None else Expectation(
         p.expected_exact, p.expected_approx if p.expected_approx is not None else math.nan,
         [], [])
@@ -170,11 +228,11 @@ def _summary_row(p: PlanRow, pt: Mapping[str, Any], cols: list[str], x: PolicyDr
     row.update({"status": p.status, "n_cycles": plan.get("n_cycles"),
                 "sensing_to_transmission_ratio": plan.get("sensing_to_transmission_ratio"),
                 "reference": reference})
-    d = paired_record(_difference(x, ref))
+    d = paired_record(_difference(x, ref, reference))
     n = d["diff_n"]
     if p.policy == reference and n:
         d.update(diff_mean=0.0, diff_std=0.0, diff_se=0.0, diff_ci_low=0.0, diff_ci_high=0.0)
-    rm = ref.estimate().mean if len(ref.total) else math.nan
+    rm = ref.estimate().mean if _size(ref) else math.nan
     row.update({k: v for k, v in d.items() if k not in ("confidence", "estimator")})
     pm = own.mean
     row["reduction_by_reference_pct"] = 100 * (pm - rm) / pm if n and pm else math.nan
@@ -212,9 +270,11 @@ def campaign_summary(store_path: str | Path, reference: str = "dp") -> pd.DataFr
         points = {pt["point"]: pt for pt in st.points()}
         cols = _grid_columns(points)
         plans = {(p.point, p.policy): p for p in st.plans()}
-        data = {k: _draws(st, plans.get(k), k, n, conf) for k, n in used.items()}
-        empty = PolicyDraws(SampleEstimator("naive", None, conf), np.zeros(0, dtype=np.int64),
-                            np.zeros(0))
+        data = _tables(st, plans, used, conf)
+        empty: Tables = PolicyDraws(SampleEstimator("naive", None, conf),
+                                    np.zeros(0, dtype=np.int64), np.zeros(0))
+        if st.keep == "summary":
+            empty = PolicySummary(SampleEstimator("naive", None, conf), JobSummary())
         rows = [_summary_row(p, points[p.point], cols, data[(p.point, p.policy)],
                              data.get((p.point, reference), empty), reference)
                 for p in plans.values()]
@@ -240,13 +300,14 @@ def campaign_paired(store_path: str | Path) -> pd.DataFrame:
         points = {pt["point"]: pt for pt in st.points()}
         cols = _grid_columns(points)
         plans = {(p.point, p.policy): p for p in st.plans()}
+        data = _tables(st, plans, {(i, pol): used.get((i, pol), 0) for i in points
+                                   for pol in policies}, conf)
         rows = []
         for i, pt in points.items():
-            draws = {pol: _draws(st, plans.get((i, pol)), (i, pol), used.get((i, pol), 0), conf)
-                     for pol in policies}
+            draws = {pol: data[(i, pol)] for pol in policies}
             for a_i, a in enumerate(policies):
                 for b in policies[a_i + 1:]:
-                    d = _difference(draws[a], draws[b])
+                    d = _difference(draws[a], draws[b], b)
                     rows.append({"point": i, **{c: pt["grid"].get(c) for c in cols},
                                  "policy_a": a, "policy_b": b, **paired_record(d)})
     return pd.DataFrame(rows)
@@ -272,6 +333,7 @@ def replications_frame(store_path: str | Path) -> pd.DataFrame:
     randomized policy ran) and ``engine``.
     """
     with open_store(store_path) as st:
+        _check_rows(st)
         df = st.replications_frame()
         points = {p["point"]: p for p in st.points()}
         per_order = {(p.point, p.policy): _sampling(p).get("replications_per_order")
@@ -296,6 +358,15 @@ def replications_frame(store_path: str | Path) -> pd.DataFrame:
                          for i, p in points.items()], columns=["point", *cols])
     out = grid.merge(out, on="point", how="right")
     return out[["point", *cols, *[c for c in out.columns if c not in ("point", *cols)]]]
+
+
+def _check_rows(st: CampaignStore) -> None:
+    """A summary-mode store has no per-replication rows: one line saying so."""
+    if st.keep == "summary":
+        raise StoreError("store", str(st.path), "holds the accumulators of a campaign run "
+                         "with [replications] keep = \"summary\", no per-replication rows; "
+                         "run the campaign with keep = \"rows\" (e.g. --set "
+                         "replications.keep=rows, into a new store) to export them")
 
 
 def campaign_metadata(store_path: str | Path) -> dict[str, Any]:
@@ -355,6 +426,8 @@ def export(store_path: str | Path, fmt: str, out: str | Path, overwrite: bool = 
     """
     if fmt not in EXPORT_FORMATS:
         raise choice_error(SimulationError, "fmt", fmt, EXPORT_FORMATS, "format")
+    with open_store(store_path) as st:
+        _check_rows(st)
     target = Path(out)
     files = [target, output.sidecar_path(target)] if fmt == "csv" else [target]
     output.check_targets(files, "out", overwrite=overwrite, protect=store_files(store_path))

@@ -23,7 +23,7 @@ import json
 import sqlite3
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Hashable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -40,9 +40,11 @@ from aoi_des.experiments.backends import Backend, open_backend
 from aoi_des.experiments.campaign import Campaign, load_campaign
 from aoi_des.experiments.closed_loop import CLOSED_LOOP, closed_loop_works
 from aoi_des.experiments.estimators import Draws, Sampling, pool_draws, sampling_for
-from aoi_des.experiments.limits import check_campaign
-from aoi_des.experiments.replications import Job, error_text, run_replications
+from aoi_des.experiments.limits import check_campaign, check_plan
+from aoi_des.experiments.replications import Done, Job, error_text, run_replications
+from aoi_des.experiments.sink import Pairing
 from aoi_des.experiments.store import CampaignStore, check_file, now, open_for_run, unreadable
+from aoi_des.experiments.summary import Quantity, job_summary
 from aoi_des.planning.expected import expected_total_aoi
 from aoi_des.planning.policies import plan, plan_many
 from aoi_des.planning.randomized import RANDOMIZED
@@ -219,7 +221,7 @@ class _StoreSink:
     def add(self, job: Job, chunk: ChunkResult) -> None:
         self.store.add_chunk(*_pair(job), chunk)
 
-    def samples(self, job: Job, stop: int) -> Draws:
+    def samples(self, job: Job, stop: int) -> Draws | Quantity:
         total, lw = self.store.samples(*_pair(job), stop=stop)
         per = job.per_order
         return pool_draws(total, lw, per, self.store.orders(*_pair(job)) if per else None)
@@ -233,6 +235,90 @@ class _StoreSink:
         self.store.set_plan(*_pair(job), "failed",
                             error=f"simulation of replications {start}..{stop - 1} failed: "
                                   f"{error_text(error)}")
+
+
+class _SummaryStoreSink(_StoreSink):
+    """Summary mode: commits every chunk's accumulators, and the pairs it completes.
+
+    One transaction per chunk holds its accumulators (keyed by its
+    replication range), the paired differences its arrival folds (with
+    :class:`~aoi_des.experiments.sink.Pairing`: per pair of policies of a
+    point, over the indices both have reached) and its scores while another
+    policy of the point has not reached them. A killed run loses the chunks
+    in flight only; the next one reads the accumulators' ranges as the done
+    replications, each pair's folded range, and the waiting scores, so no
+    chunk and no pair is counted twice. A pair that cannot be completed (a
+    policy that failed in an earlier run is run again after its scores were
+    released) keeps the range folded before.
+    """
+
+    def __init__(self, store: CampaignStore, policies: Sequence[str],
+                 task_baselines: Mapping[Hashable, Sequence[float] | None]) -> None:
+        super().__init__(store)
+        self.rank = {p: i for i, p in enumerate(policies)}
+        self.task_baselines = dict(task_baselines)
+        self.pairing = Pairing()
+        self.points: set[int] = set()
+
+    def reserve(self, jobs: Sequence[Job], replications: int) -> None:
+        for point in sorted({_pair(j)[0] for j in jobs} - self.points):
+            self._restore(point, [j for j in jobs if _pair(j)[0] == point])
+
+    def _restore(self, point: int, jobs: Sequence[Job]) -> None:
+        """Join a point's jobs to the pairing, with what the store has folded and kept."""
+        self.points.add(point)
+        progress: dict[tuple[Hashable, Hashable], int] = {
+            ((point, a), (point, b)): n for (a, b), n in self.store.pair_progress(point).items()}
+        members = sorted(jobs, key=lambda j: self.rank.get(_pair(j)[1], len(self.rank)))
+        for j in members:
+            self.pairing.join(j.group, j.key, j.per_order, progress)
+        for policy, start, shift, y in self.store.pending(point):
+            if (point, policy) in self.pairing.waiting:
+                self.pairing.wait((point, policy), start, y, shift)
+        done = {j.key: j.done for j in members}
+        for a, b in list(self.pairing.live):
+            p = self.pairing.progress[(a, b)]
+            if a in done and b in done and not (self.pairing.supplies(a, p, done[a])
+                                                and self.pairing.supplies(b, p, done[b])):
+                self.pairing.cut((a, b))
+        released = self.pairing.release(members[0].group) if members else []
+        self.store.release(point, [(_policy(k), a) for k, a in released])
+
+    def add(self, job: Job, chunk: ChunkResult) -> None:
+        point, policy = _pair(job)
+        summary, y = job_summary(chunk, job.estimator, self.task_baselines.get(job.key),
+                                 job.per_order)
+        start, stop = int(chunk.replication[0]), int(chunk.replication[-1]) + 1
+        folds, kept, released = self.pairing.add(job.group, job.key, start, y,
+                                                 summary.total.shift)
+        pairs: list[tuple[str, str, int, int, Quantity]] = [
+            (_policy(a), _policy(b), s0, s1, q) for a, b, s0, s1, q in folds]
+        self.store.add_summary(point, policy, start, stop, chunk.engine, summary,
+                               chunk.orders or (), pairs,
+                               (y, summary.total.shift) if kept else None,
+                               [(_policy(k), a) for k, a in released])
+
+    def samples(self, job: Job, stop: int) -> Quantity:
+        summary = self.store.summary(*_pair(job), stop=stop)
+        if summary.n != stop:
+            raise RuntimeError(f"the accumulators of {job.key!r} hold {summary.n} "
+                               f"replications, not the {stop} of the checkpoint")
+        return summary.total
+
+    def finish(self, jobs: Sequence[Job], replications: int, target_met: bool) -> None:
+        for point in sorted({_pair(j)[0] for j in jobs}):
+            self.store.compact(point, [_pair(j)[1] for j in jobs if _pair(j)[0] == point],
+                               replications)
+        super().finish(jobs, replications, target_met)
+
+    def fail(self, job: Job, start: int, stop: int, error: BaseException) -> None:
+        released = self.pairing.leave(job.group, job.key)
+        self.store.release(_pair(job)[0], [(_policy(k), a) for k, a in released])
+        super().fail(job, start, stop, error)
+
+
+def _policy(key: Hashable) -> str:
+    return str(key[1])  # type: ignore[index]
 
 
 # ---------------------------------------------------------------------------
@@ -378,6 +464,10 @@ def _check_resources(campaign: Campaign, path: Path) -> None:
         except Exception:  # recorded as a failed point by the run
             continue
     rule = campaign.replications
+    if campaign.keep == "summary":  # memory and store independent of the replication count
+        for sc in scenarios:
+            check_plan(sc, campaign.policies)
+        return
     n = int(rule.max if rule.sequential else rule.count or 0)
     check_campaign(path, scenarios, campaign.policies, n,
                    "replications.max" if rule.sequential else "replications.count")
@@ -491,8 +581,10 @@ def _plan_all(campaign: Campaign, store: CampaignStore, be: Backend,
 
 
 def _jobs(campaign: Campaign, store: CampaignStore, works: dict[tuple[int, str], Work],
-          summaries: dict[tuple[int, str], dict[str, Any]]) -> list[Job]:
-    """The driver's jobs, with each point's sampling (estimator, tilt) chosen and stored."""
+          summaries: dict[tuple[int, str], dict[str, Any]]
+          ) -> tuple[list[Job], dict[Hashable, tuple[float, ...] | None]]:
+    """The driver's jobs, with each point's sampling (estimator, tilt) chosen and stored,
+    and each job's per-task all-success totals (for its accumulators)."""
     works = {key: works[key] for key in sorted(works)}
     by_point: dict[int, dict[tuple[int, str], Any]] = {}
     for key, w in works.items():
@@ -502,14 +594,16 @@ def _jobs(campaign: Campaign, store: CampaignStore, works: dict[tuple[int, str],
     for ws in by_point.values():
         sampling.update(sampling_for(ws, campaign.estimator, campaign.link,
                                      rule.first_checkpoint(), rule.confidence, campaign.tilt))
-    indices = store.all_indices()
+    runs = store.done_runs()
     jobs = []
     for key, w in works.items():
         s = sampling[key]
         store.set_plan(key[0], key[1], "planned", plan={**summaries[key], "sampling": s.record()})
-        done = set(indices.get(key, np.zeros(0, dtype=np.int64)).tolist())
+        done = Done()
+        for a, b in runs.get(key, ()):
+            done.add(a, b)
         jobs.append(Job(key, key[0], w, done, estimator=s.estimator, tilt=s.tilt))
-    return jobs
+    return jobs, {key: sampling[key].task_baselines for key in works}
 
 
 def _execute(campaign: Campaign, store: CampaignStore, be: Backend, rec: RunRecord,
@@ -525,13 +619,14 @@ def _execute(campaign: Campaign, store: CampaignStore, be: Backend, rec: RunReco
     t0 = time.perf_counter()
     works, summaries = _plan_all(campaign, store, be, keys, scenarios, engine, show)
     rec.planning_time_s = time.perf_counter() - t0
-    jobs = _jobs(campaign, store, works, summaries)
+    jobs, task_baselines = _jobs(campaign, store, works, summaries)
+    sink = _StoreSink(store) if campaign.keep == "rows" else \
+        _SummaryStoreSink(store, campaign.policies, task_baselines)
     bar = _Progress(show, "replications", 0)
     try:
         out = run_replications(jobs, campaign.replications, seed=campaign.seed,
                                link=campaign.link,
-                               engine=engine, backend=be, sink=_StoreSink(store),
-                               progress=bar)
+                               engine=engine, backend=be, sink=sink, progress=bar)
     finally:
         bar.close()
     rec.replications_run += out.replications_run

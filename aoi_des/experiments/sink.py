@@ -18,10 +18,10 @@ import numpy as np
 from aoi_des.engines.chunk import ChunkResult
 from aoi_des.engines.records import OrderInfo
 from aoi_des.experiments.estimators import Draws, pool_draws
-from aoi_des.experiments.replications import Job
-from aoi_des.experiments.summary import JobSummary, Quantity, job_summary, scores
+from aoi_des.experiments.replications import Done, Job
+from aoi_des.experiments.summary import JobSummary, Quantity, job_summary, paired_scores
 
-__all__ = ["COLUMNS", "MemorySink", "SummarySink"]
+__all__ = ["COLUMNS", "MemorySink", "Pairing", "SummarySink"]
 
 
 COLUMNS = ("replication", "total_aoi", "task_aoi", "peak_aoi", "attempted", "successful",
@@ -123,15 +123,141 @@ class MemorySink:
                                orders[k] for k in sorted(orders)))
 
 
+class Pairing:
+    """The paired differences of the jobs of groups, folded as their scores arrive.
+
+    A pair (``a - b``, ``a`` before ``b`` in the order the jobs joined) needs
+    both jobs' scores at the same replication indices, which arrive in
+    separate chunks of different ranges. Each pair has its *progress* ``p``
+    (indices ``0..p-1`` folded); a job's scores wait here, as the chunks
+    they came in, until every live pair of the job has passed them. A job
+    that leaves (it failed) is left out of the pairing from then on: its
+    pairs keep what was folded before. The driver dispatches a round's
+    chunks in index order, which keeps the wait to the chunks in flight.
+    """
+
+    def __init__(self) -> None:
+        self.members: dict[Hashable, list[Hashable]] = {}
+        self.per_order: dict[Hashable, int | None] = {}
+        self.progress: dict[tuple[Hashable, Hashable], int] = {}
+        self.live: set[tuple[Hashable, Hashable]] = set()
+        #: Per job: the chunks of scores waiting, ``start -> (stop, scores, shift)``.
+        self.waiting: dict[Hashable, dict[int, tuple[int, np.ndarray, float]]] = {}
+
+    def join(self, group: Hashable, key: Hashable, per_order: int | None,
+             progress: Mapping[tuple[Hashable, Hashable], int] | None = None) -> None:
+        """A job of ``group`` (after the members already there); ``progress``: of its
+        pairs when a store has folded some before."""
+        if key in self.per_order:
+            return
+        self.per_order[key] = per_order
+        for other in self.members.setdefault(group, []):
+            pair = (other, key)
+            self.progress[pair] = int((progress or {}).get(pair, 0))
+            self.live.add(pair)
+        self.members[group].append(key)
+        self.waiting.setdefault(key, {})
+
+    def pairs_of(self, key: Hashable) -> list[tuple[Hashable, Hashable]]:
+        return [p for p in self.live if key in p]
+
+    def wait(self, key: Hashable, start: int, y: np.ndarray, shift: float) -> None:
+        """Keep scores of ``key`` from ``start`` (restored from a store, say)."""
+        self.waiting[key][start] = (start + len(y), y, shift)
+
+    def _covered(self, key: Hashable, at: int) -> int:
+        """End of the waiting scores of ``key`` contiguous from ``at``."""
+        waiting, end = self.waiting.get(key, {}), at
+        while True:
+            nxt = next((b for a, (b, _, _) in waiting.items() if a <= end < b), None)
+            if nxt is None:
+                return end
+            end = nxt
+
+    def _slice(self, key: Hashable, start: int, stop: int) -> tuple[np.ndarray, float]:
+        parts, at, shift = [], start, 0.0
+        waiting = self.waiting[key]
+        while at < stop:
+            a, (b, y, shift) = next((a, v) for a, v in waiting.items() if a <= at < v[0])
+            parts.append(y[at - a:min(b, stop) - a])
+            at = min(b, stop)
+        return (parts[0] if len(parts) == 1 else np.concatenate(parts)), shift
+
+    def supplies(self, key: Hashable, at: int, done: Done) -> bool:
+        """Whether ``key`` can still give its scores from ``at`` on: each index done
+        (by an earlier run) is waiting here."""
+        for a, b in done.runs:
+            if b <= at:
+                continue
+            s = max(a, at)
+            if self._covered(key, s) < b:
+                return False
+        return True
+
+    def cut(self, pair: tuple[Hashable, Hashable]) -> None:
+        """Fold nothing more into ``pair`` (its scores cannot be completed)."""
+        self.live.discard(pair)
+
+    def add(self, group: Hashable, key: Hashable, start: int, y: np.ndarray, shift: float
+            ) -> tuple[list[tuple[Hashable, Hashable, int, int, Quantity]], list[Hashable],
+                       list[tuple[Hashable, int]]]:
+        """A chunk of scores of ``key`` from ``start``.
+
+        Returns the pairs folded (``a``, ``b``, ``start``, ``stop``, the
+        :class:`~aoi_des.experiments.summary.Quantity` of ``a - b`` over
+        those indices), whether the chunk waits (``[key]`` or ``[]``) and the
+        chunks released (``(job, start)``).
+        """
+        if not self.pairs_of(key):
+            return [], [], []
+        self.wait(key, start, y, shift)
+        folds = []
+        for a, b in sorted(self.pairs_of(key), key=self._rank(group)):
+            p = self.progress[(a, b)]
+            stop = min(self._covered(a, p), self._covered(b, p))
+            if stop <= p:
+                continue
+            ya, sa = self._slice(a, p, stop)
+            yb, sb = self._slice(b, p, stop)
+            per = self.per_order[a] if self.per_order[a] is not None else self.per_order[b]
+            folds.append((a, b, p, stop, paired_scores(ya, yb, sa - sb, p, per)))
+            self.progress[(a, b)] = stop
+        released = self._release(self.members.get(group, []))
+        kept = [key] if start in self.waiting[key] else []
+        return folds, kept, [r for r in released if r != (key, start)]
+
+    def _rank(self, group: Hashable) -> Any:
+        order = {k: i for i, k in enumerate(self.members.get(group, []))}
+        return lambda p: (order.get(p[0], 0), order.get(p[1], 0))
+
+    def _release(self, keys: Sequence[Hashable]) -> list[tuple[Hashable, int]]:
+        out = []
+        for k in keys:
+            pairs = self.pairs_of(k)
+            low = min((self.progress[p] for p in pairs), default=None)
+            waiting = self.waiting.get(k, {})
+            for a in [a for a, (b, _, _) in waiting.items() if low is None or b <= low]:
+                del waiting[a]
+                out.append((k, a))
+        return out
+
+    def leave(self, group: Hashable, key: Hashable) -> list[tuple[Hashable, int]]:
+        """``key`` failed: its pairs stop where they are; the chunks released."""
+        for p in self.pairs_of(key):
+            self.live.discard(p)
+        return self.release(group)
+
+    def release(self, group: Hashable) -> list[tuple[Hashable, int]]:
+        """Release the waiting chunks of ``group`` that no live pair needs; ``(job, start)``."""
+        return self._release(self.members.get(group, []))
+
+
 class SummarySink:
     """Keeps every job's accumulators only (the sink of ``simulate`` in summary mode).
 
     Per job a :class:`~aoi_des.experiments.summary.JobSummary` of its total
     and tasks; per pair of jobs of one group (in the group's job order) the
-    accumulators of their paired difference. A pair needs both jobs' scores
-    at the same indices, so a job's scores wait here until every job of its
-    group has reached them; the driver dispatches a round's chunks in index
-    order, which keeps that wait to the chunks in flight.
+    accumulators of their paired difference, folded by :class:`Pairing`.
 
     Parameters
     ----------
@@ -149,16 +275,11 @@ class SummarySink:
         self.engine: dict[Hashable, str] = {}
         self.stopped: dict[Hashable, tuple[int, bool]] = {}
         self.orders: dict[Hashable, dict[int, OrderInfo]] = {}
-        self.members: dict[Hashable, list[Job]] = {}
-        self._group_of: dict[Hashable, Hashable] = {}
-        self._waiting: dict[Hashable, dict[int, tuple[int, np.ndarray]]] = {}
-        self._paired_to: dict[Hashable, int] = {}
+        self.pairing = Pairing()
 
     def reserve(self, jobs: Sequence[Job], replications: int) -> None:
         for j in jobs:
-            if j.key not in self._group_of:
-                self._group_of[j.key] = j.group
-                self.members.setdefault(j.group, []).append(j)
+            self.pairing.join(j.group, j.key, j.per_order)
 
     def add(self, job: Job, chunk: ChunkResult) -> None:
         if chunk.orders is not None:
@@ -168,49 +289,12 @@ class SummarySink:
         have = self.summaries.get(job.key)
         self.summaries[job.key] = summary if have is None else have.merge(summary)
         self.engine[job.key] = chunk.engine
-        members = self.members.get(job.group, [job])
-        if len(members) > 1 and len(chunk):
-            a = int(chunk.replication[0])
-            self._waiting.setdefault(job.key, {})[a] = (a + len(chunk), y)
-            self._pair(job.group, members)
-
-    def _covered(self, key: Hashable, start: int) -> int:
-        """End of the waiting scores of ``key`` contiguous from ``start``."""
-        waiting, end = self._waiting.get(key, {}), start
-        while end in waiting:
-            end = waiting[end][0]
-        return end
-
-    def _take(self, key: Hashable, start: int, stop: int) -> np.ndarray:
-        """The waiting scores of ``key`` for ``start..stop-1``, released."""
-        waiting, parts, at = self._waiting[key], [], start
-        while at < stop:
-            end, y = waiting.pop(at)
-            parts.append(y[:stop - at])
-            if end > stop:
-                waiting[stop] = (end, y[stop - at:])
-            at = end
-        return parts[0] if len(parts) == 1 else np.concatenate(parts)
-
-    def _pair(self, group: Hashable, members: list[Job]) -> None:
-        """Fold the paired differences over the indices every member has reached."""
-        start = self._paired_to.get(group, 0)
-        stop = min(self._covered(j.key, start) for j in members)
-        if stop <= start:
-            return
-        ys = [self._take(j.key, start, stop) for j in members]
-        index = np.arange(start, stop, dtype=np.int64)
-        for i, a in enumerate(members):
-            for b, yb in zip(members[i + 1:], ys[i + 1:], strict=True):
-                ya = ys[i]
-                per = a.per_order if a.per_order is not None else b.per_order
-                d = ya - yb if ya.dtype.kind in "iu" and yb.dtype.kind in "iu" \
-                    else ya.astype(float) - yb.astype(float)
-                shift = self.summaries[a.key].total.shift - self.summaries[b.key].total.shift
-                q = scores(d, None if per is None else index // per, shift)
-                have = self.pairs.get((a.key, b.key))
-                self.pairs[(a.key, b.key)] = q if have is None else have.merge(q)
-        self._paired_to[group] = stop
+        if len(chunk):
+            folds, _, _ = self.pairing.add(job.group, job.key, int(chunk.replication[0]), y,
+                                           summary.total.shift)
+            for a, b, _, _, q in folds:
+                have_q = self.pairs.get((a, b))
+                self.pairs[(a, b)] = q if have_q is None else have_q.merge(q)
 
     def samples(self, job: Job, stop: int) -> Quantity:
         summary = self.summaries.get(job.key, JobSummary())

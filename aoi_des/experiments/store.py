@@ -39,6 +39,25 @@ Tables
     that a resumed campaign does not plan again. Schema version 4 added the
     table (and the replication streams of this version differ from version
     3's).
+``accumulators``
+    Summary mode (``[replications] keep = "summary"``, the default): one row
+    per (point, policy, chunk) -- ``start``, ``stop`` (the replications
+    ``start..stop-1`` it covers), ``engine`` and ``state``, the JSON of the
+    chunk's :class:`~aoi_des.experiments.summary.JobSummary` (the total's
+    and each task's accumulators: exact integer sums for naive sampling).
+    The rows of a (point, policy) are merged into one ``0..n-1`` row when it
+    is done. Schema version 5 added the table.
+``pairs``
+    Summary mode: one row per (point, ``policy_a``, ``policy_b``, range) --
+    the accumulators (``state``, the JSON of a
+    :class:`~aoi_des.experiments.summary.Quantity`) of the paired difference
+    ``a - b`` over the replications ``start..stop-1`` (``a`` before ``b`` in
+    the campaign's policy order). Schema version 5.
+``pending``
+    Summary mode: the per-replication scores (``data``, ``dtype``) of a
+    chunk whose pairs are not folded yet, because another policy of the
+    point has not reached its indices; deleted once they are. A resumed run
+    reads them back, so a pair is folded once. Schema version 5.
 ``runs``
     One row per execution: start and end times [UTC ISO 8601], status
     (``running``, ``complete``, ``partial``, ``interrupted``, ``error``),
@@ -78,14 +97,24 @@ from aoi_des.experiments.storefile import (
     explain,
     integrity,
 )
+from aoi_des.experiments.summary import (
+    JobSummary,
+    Quantity,
+    quantity_from_record,
+    quantity_record,
+    summary_from_record,
+    summary_record,
+)
 from aoi_des.experiments.versions import code_versions
 
 FORMAT = "aoi-des-campaign-store"
-SCHEMA_VERSION = "4"
+SCHEMA_VERSION = "5"
 #: Schema versions :func:`open_store` reads (a version-3 store has no stored
-#: payloads and was made with the replication streams of its version: it can
-#: be summarized and exported, not resumed).
-READABLE_VERSIONS = ("3", SCHEMA_VERSION)
+#: payloads and was made with the replication streams of its version; versions
+#: 3 and 4 have rows only: they can be summarized and exported, not resumed).
+READABLE_VERSIONS = ("3", "4", SCHEMA_VERSION)
+#: Tables of schema version 5 (summary mode).
+SUMMARY_TABLES = ("accumulators", "pairs", "pending")
 
 _SCHEMA = """
 CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT) WITHOUT ROWID;
@@ -140,6 +169,34 @@ CREATE TABLE payloads (
     data BLOB NOT NULL,
     PRIMARY KEY (point, policy, "order")
 ) WITHOUT ROWID;
+CREATE TABLE accumulators (
+    point INTEGER NOT NULL,
+    policy TEXT NOT NULL,
+    start INTEGER NOT NULL,
+    stop INTEGER NOT NULL,
+    engine TEXT,
+    state TEXT NOT NULL,
+    PRIMARY KEY (point, policy, start)
+) WITHOUT ROWID;
+CREATE TABLE pairs (
+    point INTEGER NOT NULL,
+    policy_a TEXT NOT NULL,
+    policy_b TEXT NOT NULL,
+    start INTEGER NOT NULL,
+    stop INTEGER NOT NULL,
+    state TEXT NOT NULL,
+    PRIMARY KEY (point, policy_a, policy_b, start)
+) WITHOUT ROWID;
+CREATE TABLE pending (
+    point INTEGER NOT NULL,
+    policy TEXT NOT NULL,
+    start INTEGER NOT NULL,
+    stop INTEGER NOT NULL,
+    shift REAL NOT NULL,
+    dtype TEXT NOT NULL,
+    data BLOB NOT NULL,
+    PRIMARY KEY (point, policy, start)
+) WITHOUT ROWID;
 CREATE TABLE runs (
     run INTEGER PRIMARY KEY AUTOINCREMENT,
     started_at TEXT NOT NULL,
@@ -156,6 +213,16 @@ CREATE TABLE runs (
     record TEXT
 );
 """
+
+
+def _runs(idx: np.ndarray) -> list[tuple[int, int]]:
+    """Sorted unique indices as maximal runs ``[a, b)``."""
+    if idx.size == 0:
+        return []
+    breaks = np.flatnonzero(np.diff(idx) != 1) + 1
+    starts = np.concatenate([[0], breaks])
+    ends = np.concatenate([breaks, [idx.size]])
+    return [(int(idx[a]), int(idx[b - 1]) + 1) for a, b in zip(starts, ends, strict=True)]
 
 
 def now() -> str:
@@ -200,6 +267,7 @@ class CampaignStore:
         self.con = con
         #: The run that claimed the store (:func:`open_for_run`), 0 for a reader.
         self.run = run
+        self._tables: set[str] | None = None
 
     # -- life cycle ---------------------------------------------------------
     def close(self) -> None:
@@ -400,7 +468,163 @@ class CampaignStore:
         return np.array([json.loads(r[0]) for r in rows], dtype=np.int64)
 
     def count(self) -> int:
-        return int(self.con.execute("SELECT COUNT(*) FROM replications").fetchone()[0])
+        """Replications stored: rows, or replications accumulated (summary mode)."""
+        n = int(self.con.execute("SELECT COUNT(*) FROM replications").fetchone()[0])
+        if self.has_table("accumulators"):
+            n += int(self.con.execute(
+                "SELECT COALESCE(SUM(stop - start), 0) FROM accumulators").fetchone()[0])
+        return n
+
+    def done_runs(self) -> dict[tuple[int, str], list[tuple[int, int]]]:
+        """Per (point, policy) the replications stored, as sorted runs ``[a, b)``
+        (of the rows, or of the accumulators' ranges)."""
+        out: dict[tuple[int, str], list[tuple[int, int]]] = {}
+        for key, idx in self.all_indices().items():
+            out[key] = _runs(idx)
+        if self.has_table("accumulators"):
+            for p, pol, a, b in self.con.execute(
+                    "SELECT point, policy, start, stop FROM accumulators "
+                    "ORDER BY point, policy, start"):
+                runs = out.setdefault((p, pol), [])
+                if runs and runs[-1][1] == a:
+                    runs[-1] = (runs[-1][0], b)
+                else:
+                    runs.append((a, b))
+        return out
+
+    # -- summary mode -------------------------------------------------------
+    def has_table(self, name: str) -> bool:
+        if self._tables is None:
+            self._tables = {r[0] for r in self.con.execute(
+                "SELECT name FROM sqlite_master WHERE type='table'")}
+        return name in self._tables
+
+    @property
+    def keep(self) -> str:
+        """``"summary"`` or ``"rows"``: what the campaign's definition keeps (rows before
+        schema version 5)."""
+        if not self.has_table("accumulators"):
+            return "rows"
+        definition = json.loads(self.meta().get("campaign_definition") or "{}")
+        return str(definition.get("keep", "rows"))
+
+    def add_summary(self, point: int, policy: str, start: int, stop: int, engine: str,
+                    summary: JobSummary, orders: Iterable[Any] = (),
+                    pairs: Iterable[tuple[str, str, int, int, Quantity]] = (),
+                    pending: tuple[np.ndarray, float] | None = None,
+                    released: Iterable[tuple[str, int]] = ()) -> None:
+        """Store one chunk's accumulators in one transaction.
+
+        With them: the chunk's orders (a randomized policy), the paired
+        differences folded by its arrival (``(a, b, start, stop, quantity)``),
+        its scores when they wait for another policy (``pending``: scores
+        and shift) and the waiting chunks it released (``(policy, start)``).
+        """
+        rows = [(point, policy, o.order, _dumps(o.record())) for o in orders]
+        with self._tx():
+            self.con.executemany(
+                'INSERT OR IGNORE INTO orders (point, policy, "order", record) '
+                "VALUES (?, ?, ?, ?)", rows)
+            self.con.execute(
+                "INSERT INTO accumulators (point, policy, start, stop, engine, state) "
+                "VALUES (?, ?, ?, ?, ?, ?)",
+                (point, policy, start, stop, engine, _dumps(summary_record(summary))))
+            self.con.executemany(
+                "INSERT INTO pairs (point, policy_a, policy_b, start, stop, state) "
+                "VALUES (?, ?, ?, ?, ?, ?)",
+                [(point, a, b, s0, s1, _dumps(quantity_record(q))) for a, b, s0, s1, q in pairs])
+            if pending is not None:
+                y, shift = pending
+                self.con.execute(
+                    "INSERT INTO pending (point, policy, start, stop, shift, dtype, data) "
+                    "VALUES (?, ?, ?, ?, ?, ?, ?)",
+                    (point, policy, start, start + len(y), float(shift), y.dtype.str,
+                     sqlite3.Binary(np.ascontiguousarray(y).tobytes())))
+            self.con.executemany("DELETE FROM pending WHERE point = ? AND policy = ? "
+                                 "AND start = ?", [(point, pol, a) for pol, a in released])
+
+    def release(self, point: int, released: Iterable[tuple[str, int]]) -> None:
+        """Delete waiting scores no pair needs any more (``(policy, start)``)."""
+        with self._tx():
+            self.con.executemany("DELETE FROM pending WHERE point = ? AND policy = ? "
+                                 "AND start = ?", [(point, pol, a) for pol, a in released])
+
+    def summary(self, point: int, policy: str, stop: int | None = None) -> JobSummary:
+        """The accumulators of the stored replications below ``stop``, merged by range."""
+        q = "SELECT state FROM accumulators WHERE point = ? AND policy = ?"
+        args: tuple[Any, ...] = (point, policy)
+        if stop is not None:
+            q += " AND stop <= ?"
+            args = (*args, int(stop))
+        out = JobSummary()
+        if not self.has_table("accumulators"):
+            return out
+        for (state,) in self.con.execute(q + " ORDER BY start", args):
+            out = out.merge(summary_from_record(json.loads(state)))
+        return out
+
+    def pairs(self, point: int, stop: int | None = None
+              ) -> dict[tuple[str, str], Quantity]:
+        """The paired differences ``a - b`` at a point, merged by range (below ``stop``)."""
+        out: dict[tuple[str, str], Quantity] = {}
+        if not self.has_table("pairs"):
+            return out
+        for a, b, s1, state in self.con.execute(
+                "SELECT policy_a, policy_b, stop, state FROM pairs WHERE point = ? "
+                "ORDER BY policy_a, policy_b, start", (point,)):
+            if stop is not None and s1 > stop:
+                continue
+            q = quantity_from_record(json.loads(state))
+            out[(a, b)] = out[(a, b)].merge(q) if (a, b) in out else q
+        return out
+
+    def pair_progress(self, point: int) -> dict[tuple[str, str], int]:
+        """Per pair of policies at a point, the end of its folded replications."""
+        return {(a, b): int(s) for a, b, s in self.con.execute(
+            "SELECT policy_a, policy_b, MAX(stop) FROM pairs WHERE point = ? "
+            "GROUP BY policy_a, policy_b", (point,))}
+
+    def pending(self, point: int) -> list[tuple[str, int, float, np.ndarray]]:
+        """The waiting scores at a point: ``(policy, start, shift, scores)``."""
+        return [(pol, int(a), float(sh), np.frombuffer(bytes(d), dtype=np.dtype(dt)))
+                for pol, a, sh, dt, d in self.con.execute(
+                    "SELECT policy, start, shift, dtype, data FROM pending WHERE point = ? "
+                    "ORDER BY policy, start", (point,))]
+
+    def compact(self, point: int, policies: Iterable[str], stop: int) -> None:
+        """Merge the accumulators of finished (point, policy) pairs into one
+        ``0..stop-1`` row each, and their paired differences into one row per pair
+        (the same merge, in the same order, as :meth:`summary` and :meth:`pairs`)."""
+        pols = list(policies)
+        merged = {p: self.summary(point, p, stop) for p in pols}
+        pairs = {k: q for k, q in self.pairs(point).items() if k[0] in pols or k[1] in pols}
+        spans = {k: self.con.execute(
+            "SELECT MIN(start), MAX(stop) FROM pairs WHERE point = ? AND policy_a = ? "
+            "AND policy_b = ?", (point, *k)).fetchone() for k in pairs}
+        engines = {p: self.con.execute(
+            "SELECT engine FROM accumulators WHERE point = ? AND policy = ? LIMIT 1",
+            (point, p)).fetchone() for p in pols}
+        with self._tx():
+            for p, s in merged.items():
+                if s.n != stop:
+                    continue
+                self.con.execute("DELETE FROM accumulators WHERE point = ? AND policy = ? "
+                                 "AND stop <= ?", (point, p, stop))
+                self.con.execute(
+                    "INSERT INTO accumulators (point, policy, start, stop, engine, state) "
+                    "VALUES (?, ?, 0, ?, ?, ?)",
+                    (point, p, stop, (engines[p] or [None])[0], _dumps(summary_record(s))))
+                self.con.execute("DELETE FROM pending WHERE point = ? AND policy = ?",
+                                 (point, p))
+            for (a, b), q in pairs.items():
+                lo, hi = spans[(a, b)]
+                if lo != 0 or hi - lo != q.n:
+                    continue
+                self.con.execute("DELETE FROM pairs WHERE point = ? AND policy_a = ? AND "
+                                 "policy_b = ?", (point, a, b))
+                self.con.execute(
+                    "INSERT INTO pairs (point, policy_a, policy_b, start, stop, state) "
+                    "VALUES (?, ?, ?, 0, ?, ?)", (point, a, b, hi, _dumps(quantity_record(q))))
 
     def replications_frame(self) -> pd.DataFrame:
         """All rows of ``replications`` as a DataFrame (JSON columns decoded to lists)."""
@@ -488,7 +712,8 @@ def _check_is_store(path: Path, con: sqlite3.Connection, run: bool) -> dict[str,
                             "summary, export); run the campaign into a new store"
                             if version in READABLE_VERSIONS else
                             f"reads versions {', '.join(READABLE_VERSIONS)}"))
-    missing = {"points", "plans", "replications", "orders", "runs"} - tables
+    missing = {"points", "plans", "replications", "orders", "runs",
+               *(SUMMARY_TABLES if version == "5" else ())} - tables
     if missing:
         raise damaged(path, f"the tables {', '.join(sorted(missing))} are missing")
     try:

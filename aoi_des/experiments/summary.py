@@ -70,7 +70,8 @@ from aoi_des.experiments.estimators import SampleEstimator, _flag, _score
 from aoi_des.experiments.stats import Estimate, means_estimate, moments_estimate
 
 __all__ = ["FloatMoments", "IntMoments", "JobSummary", "Quantity", "difference", "estimate",
-           "interval", "job_summary", "quantity"]
+           "interval", "job_summary", "negated", "paired_scores", "quantity",
+           "quantity_from_record", "quantity_record", "summary_from_record", "summary_record"]
 
 #: Squares in one int64 dot product stay below this (no overflow).
 _INT64_SAFE = 2**62
@@ -358,3 +359,71 @@ def job_summary(chunk: ChunkResult, estimator: SampleEstimator,
     tasks = [quantity(chunk.task_aoi[:, k], lw, _pool_baselines(infos, cluster, k),
                       estimator.name, cluster)[0] for k in range(chunk.task_aoi.shape[1])]
     return JobSummary(total, tasks), y
+
+
+def negated(q: Quantity) -> Quantity:
+    """The accumulators of ``-x`` (a paired difference ``b - a`` from ``a - b``; exact)."""
+    m = q.moments
+    if isinstance(m, IntMoments):
+        m = IntMoments(m.n, -m.s1, m.s2)
+    elif isinstance(m, FloatMoments):
+        m = FloatMoments(m.n, -m.mean, m.m2)
+    orders = None if q.orders is None else {k: [c, -s] for k, (c, s) in q.orders.items()}
+    return dataclasses.replace(q, moments=m, orders=orders, shift=-q.shift)
+
+
+def paired_scores(ya: NDArray[Any], yb: NDArray[Any], shift: float, start: int,
+                  per_order: int | None) -> Quantity:
+    """The :class:`Quantity` of the paired difference ``a - b`` of replications
+    ``start..start+n-1`` from both jobs' scores (``shift``: ``X0_a - X0_b``).
+
+    The scores of :meth:`~aoi_des.experiments.estimators.SampleEstimator.difference`;
+    ``per_order``: a pool's replications per order (its clusters), None for two plans.
+    """
+    d = ya - yb if ya.dtype.kind in "iu" and yb.dtype.kind in "iu" \
+        else ya.astype(float) - yb.astype(float)
+    cluster = None if per_order is None \
+        else np.arange(start, start + d.size, dtype=np.int64) // per_order
+    return scores(d, cluster, shift)
+
+
+# ---------------------------------------------------------------------------
+# records (the campaign store keeps accumulators as JSON; exact round trip)
+# ---------------------------------------------------------------------------
+def quantity_record(q: Quantity) -> dict[str, Any]:
+    """A :class:`Quantity` as plain JSON values (integers exact, floats by ``repr``)."""
+    m = q.moments
+    moments: list[Any] | None = None
+    if isinstance(m, IntMoments):
+        moments = ["int", m.n, m.s1, m.s2]
+    elif isinstance(m, FloatMoments):
+        moments = ["float", m.n, m.mean, m.m2]
+    return {"n": q.n, "moments": moments,
+            "orders": None if q.orders is None else [[k, c, s] for k, (c, s)
+                                                     in sorted(q.orders.items())],
+            "shift": q.shift, "events": q.events, "weight_sum": q.weight_sum,
+            "weight_square_sum": q.weight_square_sum}
+
+
+def quantity_from_record(r: Mapping[str, Any]) -> Quantity:
+    """The inverse of :func:`quantity_record`."""
+    m = r.get("moments")
+    moments: IntMoments | FloatMoments | None = None
+    if m is not None:
+        moments = IntMoments(int(m[1]), int(m[2]), int(m[3])) if m[0] == "int" \
+            else FloatMoments(int(m[1]), float(m[2]), float(m[3]))
+    orders = None if r.get("orders") is None else {int(k): [int(c), s]
+                                                   for k, c, s in r["orders"]}
+    return Quantity(int(r["n"]), moments, orders, float(r.get("shift", 0.0)), r.get("events"),
+                    float(r.get("weight_sum", 0.0)), float(r.get("weight_square_sum", 0.0)))
+
+
+def summary_record(s: JobSummary) -> dict[str, Any]:
+    """A :class:`JobSummary` as plain JSON values."""
+    return {"total": quantity_record(s.total), "tasks": [quantity_record(t) for t in s.tasks]}
+
+
+def summary_from_record(r: Mapping[str, Any]) -> JobSummary:
+    """The inverse of :func:`summary_record`."""
+    return JobSummary(quantity_from_record(r["total"]),
+                      [quantity_from_record(t) for t in r.get("tasks", [])])
