@@ -110,7 +110,7 @@ def _pool_timer(R: int, runs: list[dict[str, Any]]) -> Callable[[], float]:
         res = simulate(sc, POLICY, replications=R, seed=SEED, n_jobs=1,
                        replications_per_order=PER_ORDER)
         wall = time.perf_counter() - t
-        plans = [v[0] for v in pool._PLANS.values()]
+        plans = [v[0] for v in pool._PLANS.values() if v[0] is not None]
         caches = list(pool._CACHES.values())
         runs.append({"wall_s": wall,
                      "plan_times_s": [float(p.planning_time_s) for p in plans],
