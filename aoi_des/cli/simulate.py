@@ -6,6 +6,7 @@ import argparse
 import math
 import textwrap
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 from aoi_des import Scenario, SimulationResult, simulate
@@ -21,6 +22,7 @@ from aoi_des.cli.output import SET_FLAGS, print_json
 from aoi_des.cli.progress import brute_force_bar, replication_bar, wanted
 from aoi_des.engines.chunk import ENGINES
 from aoi_des.engines.links import LINK_MODELS as LINKS
+from aoi_des.errors import ArgumentError
 from aoi_des.experiments.estimators import ESTIMATORS
 from aoi_des.experiments.output import check_targets, result_paths
 
@@ -31,7 +33,8 @@ FLAGS = {**SET_FLAGS, "policy": "--policy", "cycle_method": "--cycle-method",
          "min_replications": "--min-replications", "max_replications": "--max-replications",
          "confidence": "--confidence", "chunk_size": "--chunk-size", "batch": "--batch",
          "out": "--out", "estimator": "--estimator", "tilt": "--tilt",
-         "replications_per_order": "--replications-per-order", "force": "--force"}
+         "replications_per_order": "--replications-per-order", "force": "--force",
+         "keep": "--keep"}
 
 #: Replications of a run without --precision.
 DEFAULT_REPLICATIONS = 2000
@@ -74,7 +77,7 @@ def _simulate(args: argparse.Namespace, sc: Scenario, names: list[str],
         min_replications=args.min_replications, max_replications=args.max_replications,
         chunk_size=args.chunk_size, confidence=args.confidence, batch=args.batch,
         estimator=args.estimator, tilt=args.tilt, cycle_method=args.cycle_method,
-        replications_per_order=args.replications_per_order, progress=bar)
+        replications_per_order=args.replications_per_order, keep=args.keep, progress=bar)
 
 
 def _interval(low: float, high: float, rel: float, confidence: float) -> str:
@@ -193,7 +196,13 @@ def _check_out(args: argparse.Namespace) -> None:
     """Refuse an output that would overwrite files before anything is simulated."""
     if not args.out:
         return
+    if args.keep == "summary" and Path(args.out).suffix.lower() in (".csv", ".parquet"):
+        raise ArgumentError("out", args.out, "a .csv or .parquet --out holds the table of "
+                            "replications, which --keep summary does not keep: use --keep "
+                            "rows, or a .json file or a folder for the summary tables")
     tables = ["replications", "summary", "task_summary", "paired"]
+    if args.keep == "summary":
+        tables.remove("replications")
     if args.link != "mean":
         tables.append("link_effect")
     paths = result_paths(args.out, tables, "out")
@@ -270,6 +279,11 @@ def register(sub: Any, add_common: Callable[..., None]) -> None:
                    help="write the results: FILE.csv or FILE.parquet (per replication, with "
                         "FILE_summary, FILE_task_summary and FILE_paired next to it and the "
                         "metadata), or FILE.json; existing files only with --force")
+    p.add_argument("--keep", choices=("rows", "summary"), default="rows",
+                   help="rows (default): keep every replication's row; summary: only the "
+                        "accumulators of the estimates (the same summary, task and paired "
+                        "tables; memory independent of the replication count; no table of "
+                        "replications for --out)")
     p.add_argument("--force", action="store_true",
                    help="overwrite the files of --out if they exist (never an SQLite store)")
     p.add_argument("--quiet", action="store_true",
