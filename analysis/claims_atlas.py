@@ -30,7 +30,16 @@ import time
 
 import numpy as np
 import pandas as pd
-from _common import campaign_store, out_dir, parser, pyplot, reduction_ci, save_csv, save_png
+from _common import (
+    campaign_store,
+    out_dir,
+    parser,
+    point_units,
+    pyplot,
+    reduction_ci,
+    save_csv,
+    save_png,
+)
 from scipy.optimize import minimize
 
 import aoi_des
@@ -58,7 +67,8 @@ def gaps(store: str) -> pd.DataFrame:
     lay = aoi_des.campaign_layouts(store).set_index("point")
     wide = s.pivot(index="point", columns="policy", values="expected_exact")
     mean = s.pivot(index="point", columns="policy", values="mean")
-    df = pd.DataFrame({"T_s": s.groupby("point")[T].first() / 100})
+    units = point_units(store).set_index("point")
+    df = pd.DataFrame({"T_s": s.groupby("point")[T].first() * units["slot_s"]})
     for pol, col in (("greedy", "vs_greedy"), ("random", "vs_random")):
         df[f"{col}_pct"] = 100 * (1 - wide["dp"] / wide[pol])
         sub = s[s.policy == pol].set_index("point")
