@@ -59,8 +59,12 @@ from aoi_des.experiments.summary import estimate as summary_estimate
 __all__ = ["PILOT", "SERIAL_BELOW_S", "Done", "DriverRecord", "Job", "Sink", "contiguous",
            "error_text", "run_replications"]
 
-#: Pilot chunk sizes [replications] per engine: about 1 ms of work each on the paper scenario.
-PILOT = {"vectorized": 1000, "des": 4}
+#: Pilot chunk sizes [replications] per engine: about 1 ms (vectorized) and 8 ms (SimPy) of
+#: work on the paper scenario. A SimPy pilot of 4 replications (1 ms) measured 1.7 to 14
+#: times the real cost (the chunk's fixed costs and any preemption fall on 1 ms), so the
+#: rule cut a 20 s run into up to 560 chunks instead of 40, and the parent spent 1.4 s of
+#: CPU instead of 0.4 s pickling the plan (1 MB) into each of them.
+PILOT = {"vectorized": 1000, "des": 32}
 #: Below this estimated remaining work [s] a round runs in-process.
 SERIAL_BELOW_S = 0.3
 #: Each round aims at this many chunks per worker.
