@@ -3,7 +3,7 @@
 ::
 
     python -m aoi_des.bench.children engine PLAN_FILE REPLICATIONS [--start START]
-    python -m aoi_des.bench.children memory PLAN_FILE REPLICATIONS ENGINE
+    python -m aoi_des.bench.children memory PLAN_FILE REPLICATIONS ENGINE [--keep summary]
 
 ``engine``
     Loads the pickled plan, warms up with 20 SimPy replications, prints
@@ -84,12 +84,13 @@ def peak_rss_bytes() -> int:
     return int(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss) * 1024
 
 
-def memory(plan_file: Path, replications: int, engine_name: str) -> dict[str, Any]:
-    """Peak memory around one ``simulate`` run of the pickled plan."""
+def memory(plan_file: Path, replications: int, engine_name: str, keep: str = "rows"
+           ) -> dict[str, Any]:
+    """Peak memory around one ``simulate`` run of the pickled plan (``keep``: rows or summary)."""
     plan = _load_plan(plan_file)
     before = peak_rss_bytes()
     res = simulate(plan.scenario, "dp", replications=replications, seed=SEED, n_jobs=1,
-                   engine=engine_name, plans={"dp": plan})
+                   engine=engine_name, plans={"dp": plan}, keep=keep)
     kept = int(res.replications.memory_usage(deep=True).sum())
     return {"hwm_before": before, "hwm": peak_rss_bytes(), "result_table_bytes": kept,
             "replications": replications}
@@ -107,6 +108,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("plan_file", type=Path)
     p.add_argument("replications", type=int)
     p.add_argument("engine", choices=["vectorized", "des"])
+    p.add_argument("--keep", choices=["rows", "summary"], default="rows")
     return ap
 
 
@@ -116,7 +118,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command == "engine":
         print(engine(args.plan_file, args.replications, args.start), flush=True)
     else:
-        print(json.dumps(memory(args.plan_file, args.replications, args.engine)), flush=True)
+        print(json.dumps(memory(args.plan_file, args.replications, args.engine, args.keep)),
+              flush=True)
     return 0
 
 

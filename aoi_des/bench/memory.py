@@ -7,6 +7,10 @@
     two engines' marginal bytes per replication,
     ``(peak_large - peak_small) / (R_large - R_small)``, which removes the
     fixed baseline (interpreter, imports, plan). Target: at most 100 bytes.
+    The summary side (``keep="summary"``, vectorized, at a tenth of the
+    large count and at the large count) must be constant: its peak may grow
+    by at most one chunk's uniforms (``MAX_CHUNK_DRAWS`` float64: chunks
+    grow with the run until that cap), whatever the replication count.
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from aoi_des import Plan
+from aoi_des.experiments.replications import MAX_CHUNK_DRAWS
 
 from .processes import memory_child, plan_file
 from .sizes import Sizes
@@ -38,19 +43,41 @@ def _engine_side(plan_path: Path, engine: str, sizes: tuple[int, int]) -> dict[s
         "replications": [small, large]}
 
 
+#: Most the summary side's peak may grow between its two counts [bytes]: one chunk's uniforms.
+SUMMARY_GROWTH_BYTES = 8 * MAX_CHUNK_DRAWS
+
+
+def _summary_side(plan_path: Path, large: int) -> dict[str, Any]:
+    """Summary mode (vectorized): peak RSS at ``large // 10`` and ``large`` replications."""
+    small = max(1, large // 10)
+    lo = memory_child(plan_path, small, "vectorized", "summary")
+    hi = memory_child(plan_path, large, "vectorized", "summary")
+    growth = hi["hwm"] - lo["hwm"]
+    return {
+        "label": f"summary (vectorized): peak RSS at {small} vs {large} replications",
+        "unit": "bytes", "peak_rss_small_bytes": lo["hwm"], "peak_rss_large_bytes": hi["hwm"],
+        "baseline_rss_bytes": lo["hwm_before"], "growth_bytes": growth,
+        "bytes_per_replication": growth / (large - small), "replications": [small, large],
+        "growth_limit_bytes": SUMMARY_GROWTH_BYTES, "met": growth <= SUMMARY_GROWTH_BYTES}
+
+
 def memory_per_replication(plan: Plan, s: Sizes, tmp: Path) -> dict[str, Any]:
     """The ``memory_per_replication`` record (one child process per engine and size)."""
     plan_path = plan_file(plan, tmp)
     vec = _engine_side(plan_path, "vectorized", s.memory_vectorized)
     sim = _engine_side(plan_path, "des", s.memory_des)
+    summ = _summary_side(plan_path, s.memory_vectorized[1])
     worst = max(vec["bytes_per_replication"], sim["bytes_per_replication"])
     return record(
         "memory_per_replication", "peak resident memory per replication beyond the fixed "
-                                  "baseline (larger of the two engines)",
-        vec, sim, [worst], 100.0, "<=", "bytes/replication",
+                                  "baseline (larger of the two engines); constant in summary "
+                                  "mode",
+        vec, sim, [worst], 100.0, "<=", "bytes/replication", extra_ok=bool(summ["met"]),
+        summary=summ,
         notes=("fresh subprocess per run (simulate, one policy, n_jobs=1, no trace), VmHWM; "
                "the result table itself is measured as result_table_bytes_per_replication "
                "(int64 index, total and per-task totals; int32 peaks and counters; a "
                "categorical policy); the rest of the peak is the record columns the table is "
                "built from and one chunk's working memory; one run per size (memory is not "
-               "timing noise)"))
+               "timing noise); summary: simulate(keep='summary'), met when its peak grows "
+               "by at most one chunk's uniforms between its two counts"))

@@ -122,9 +122,11 @@ def split_engine_processes(processes: int, plan_path: Path, replications: int) -
     return span
 
 
-def memory_child(plan_path: Path, replications: int, engine: str) -> dict[str, Any]:
+def memory_child(plan_path: Path, replications: int, engine: str, keep: str = "rows"
+                 ) -> dict[str, Any]:
     """The JSON record of one ``memory`` child (peak RSS before and after ``simulate``)."""
-    out = subprocess.run(child_command("memory", str(plan_path), str(replications), engine),
+    out = subprocess.run(child_command("memory", str(plan_path), str(replications), engine,
+                                       "--keep", keep),
                          capture_output=True, text=True, check=False)
     if out.returncode != 0:
         raise RuntimeError(f"memory subprocess ({engine}, {replications}) failed: "

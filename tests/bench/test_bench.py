@@ -440,3 +440,12 @@ def test_large_scenario_has_distinct_tasks_within_the_radius() -> None:
     assert sc.n_tasks == 20 and sc.horizon_slots == 1000
     assert np.all(np.hypot(pos[:, 0], pos[:, 1]) <= 500.0)
     assert len({tuple(p) for p in pos.tolist()}) == 20
+
+
+def test_memory_summary_side_is_constant(paper_plan: Any, tmp_path: Path) -> None:
+    # simulate(keep="summary") in a fresh child: its peak grows by at most one chunk's
+    # uniforms between a tenth of the count and the count (a correctness check).
+    from aoi_des.bench.memory import _summary_side
+    side = _summary_side(processes.plan_file(paper_plan(6000, "dp"), tmp_path), 100_000)
+    assert side["replications"] == [10_000, 100_000]
+    assert side["met"] and side["growth_bytes"] <= side["growth_limit_bytes"]
