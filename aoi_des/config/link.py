@@ -21,9 +21,10 @@ Two views of the same link:
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -231,6 +232,13 @@ def link_budget(scenario: Scenario, uav_positions_m: ArrayLike) -> LinkBudget:
     )
 
 
+#: Searches of :func:`best_snr_in_envelope` kept, by their inputs (a campaign
+#: validates thousands of scenarios that share their radio, BS and UAV and
+#: differ in the tasks or the horizon only).
+BEST_SNR_KEPT = 256
+_BEST_SNR: OrderedDict[tuple[Any, ...], tuple[float, FloatArray]] = OrderedDict()
+
+
 def best_snr_in_envelope(scenario: Scenario) -> tuple[float, FloatArray]:
     """Best mean SNR [dB] reachable in the flight envelope, and where [m].
 
@@ -238,11 +246,25 @@ def best_snr_in_envelope(scenario: Scenario) -> tuple[float, FloatArray]:
     distance ``r`` to the antenna and its height ``z``, so the search runs on
     an (r, z) grid over ``[0, r_max] x [h_min, h_max]``, ``r_max`` the
     farthest of the start and the tasks, keeping the minimum separation from
-    the antenna, then refines around the best grid point.
+    the antenna, then refines around the best grid point. The result is a
+    function of the BS, UAV, radio and channel sections and ``r_max`` alone,
+    and is remembered by them (the same numbers, not recomputed).
     """
     bs = scenario.bs_position_m
     pts = np.vstack([scenario.task_positions_m[:, :2], np.asarray(scenario.uav.start_m)[None, :2]])
     r_max = float(np.max(np.linalg.norm(pts - bs[None, :2], axis=1))) + 1.0
+    key = (scenario.bs, scenario.uav, scenario.radio, scenario.channel, r_max)
+    hit = _BEST_SNR.get(key)
+    if hit is None:
+        hit = _BEST_SNR[key] = _best_snr_search(scenario, r_max)
+        while len(_BEST_SNR) > BEST_SNR_KEPT:
+            _BEST_SNR.popitem(last=False)
+    _BEST_SNR.move_to_end(key)
+    return hit[0], hit[1].copy()
+
+
+def _best_snr_search(scenario: Scenario, r_max: float) -> tuple[float, FloatArray]:
+    bs = scenario.bs_position_m
     h0, h1 = scenario.uav.min_height_m, scenario.uav.max_height_m
     sep = scenario.bs.min_separation_m
 

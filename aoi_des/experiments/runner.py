@@ -426,7 +426,7 @@ def run_campaign(
     # leaves no file).
     path = Path(store_path)
     kind = check_file(path)
-    _check_resources(campaign, path)
+    scenarios = _check_resources(campaign, path)
     store = open_() if kind != "missing" else None
     rec = RunRecord(campaign.id, campaign.name, str(store_path), 0, "error", backend,
                     n_jobs or 0, len(campaign.points), pairs_total=campaign.n_pairs,
@@ -441,7 +441,7 @@ def run_campaign(
                 [{"point": p.index, "origin": p.origin, "overrides": p.overrides,
                   "grid": p.grid} for p in campaign.points], campaign.policies)
             rec.run = store.begin_run(backend, be.workers, force)
-            _execute(campaign, store, be, rec, _want_progress(progress))
+            _execute(campaign, store, be, rec, _want_progress(progress), scenarios)
             status = "ok"  # complete or partial, decided from the store
         done = True
     except KeyboardInterrupt:  # Ctrl-C, and SIGTERM in the CLI
@@ -455,22 +455,28 @@ def run_campaign(
     return rec
 
 
-def _check_resources(campaign: Campaign, path: Path) -> None:
-    """Refuse, before any work, a campaign that would not fit in memory or on disk."""
-    scenarios = []
+def _check_resources(campaign: Campaign, path: Path) -> dict[int, Scenario]:
+    """Refuse, before any work, a campaign that would not fit in memory or on disk.
+
+    Returns the points' valid scenarios (built once: validating a scenario
+    searches its envelope for the best SNR).
+    """
+    built: dict[int, Scenario] = {}
     for p in campaign.points:
         try:
-            scenarios.append(campaign.scenario_for(p))
+            built[p.index] = campaign.scenario_for(p)
         except Exception:  # recorded as a failed point by the run
             continue
+    scenarios = list(built.values())
     rule = campaign.replications
     if campaign.keep == "summary":  # memory and store independent of the replication count
         for sc in scenarios:
             check_plan(sc, campaign.policies)
-        return
+        return built
     n = int(rule.max if rule.sequential else rule.count or 0)
     check_campaign(path, scenarios, campaign.policies, n,
                    "replications.max" if rule.sequential else "replications.count")
+    return built
 
 
 def _close(store: CampaignStore, rec: RunRecord, status: str, t_start: float,
@@ -509,14 +515,15 @@ def _finish(store: CampaignStore, rec: RunRecord, status: str, t_start: float) -
         store.end_run(rec.run, status, rec.replications_run, rec.to_dict())
 
 
-def _scenarios(campaign: Campaign, store: CampaignStore, todo: list[int]
-               ) -> dict[int, Scenario]:
-    """The scenarios of the points still to do (cheap; per-point errors are recorded)."""
+def _scenarios(campaign: Campaign, store: CampaignStore, todo: list[int],
+               built: dict[int, Scenario]) -> dict[int, Scenario]:
+    """The scenarios of the points still to do (``built``: those already made);
+    per-point errors are recorded."""
     stored = {p["point"]: p for p in store.points()}
     out: dict[int, Scenario] = {}
     for i in todo:
         try:
-            sc = campaign.scenario_for(campaign.points[i])
+            sc = built[i] if i in built else campaign.scenario_for(campaign.points[i])
         except Exception as e:  # one bad point never stops the others
             store.set_point(i, "failed", error=error_text(e))
             continue
@@ -607,10 +614,10 @@ def _jobs(campaign: Campaign, store: CampaignStore, works: dict[tuple[int, str],
 
 
 def _execute(campaign: Campaign, store: CampaignStore, be: Backend, rec: RunRecord,
-             show: bool) -> None:
+             show: bool, built: dict[int, Scenario]) -> None:
     rows = {(p.point, p.policy): p for p in store.plans()}
     todo = sorted({k[0] for k, p in rows.items() if p.status != "done"})
-    scenarios = _scenarios(campaign, store, todo)
+    scenarios = _scenarios(campaign, store, todo, built)
     keys = [(i, pol) for i in todo if i in scenarios for pol in campaign.policies
             if rows[(i, pol)].status != "done"]
     if not keys:
