@@ -19,7 +19,7 @@ Chunk sizing (one rule)
 A job without a time estimate first runs a pilot chunk in-process
 (:data:`PILOT` replications, at most its checkpoint; the results are kept)
 and is timed. Then every round cuts the missing work ``W`` (seconds, from
-the measured seconds per replication of each job) into chunks of
+the measured CPU seconds per replication of each job) into chunks of
 ``clip(W / (4 workers), chunk_min_s, chunk_target_s)`` seconds -- at least
 four chunks per worker when there is enough work, long enough for the
 dispatch overhead to stay small; a vectorized chunk also holds at most
@@ -255,14 +255,17 @@ def _chunk_task(key: Hashable, work: Work, seed: int, start: int, stop: int,
     """Worker side: one chunk of job ``key``, timed; an error is returned, not raised.
 
     The sink decides what a failed chunk means (a campaign records it and
-    goes on with the other jobs; ``simulate`` raises it).
+    goes on with the other jobs; ``simulate`` raises it). The time is the
+    thread's CPU time: the chunk's work, which the sizing rule needs, not
+    the time other programs took from it (on a loaded machine a pilot's
+    wall time overestimated the work up to 5x, so chunks came out small).
     """
-    t0 = time.perf_counter()
+    t0 = time.thread_time()
     try:
         res = run_work(work, seed, start, stop, link, engine, trace, tilt)
     except Exception as e:
-        return key, start, stop, None, time.perf_counter() - t0, e
-    return key, start, stop, res, time.perf_counter() - t0, None
+        return key, start, stop, None, time.thread_time() - t0, e
+    return key, start, stop, res, time.thread_time() - t0, None
 
 
 def _runs(sorted_idx: Sequence[int]) -> list[tuple[int, int]]:
