@@ -510,7 +510,7 @@ def simulate_replications(compiled: CompiledPlan, seed: int, start: int, stop: i
     B = streams.BLOCK_SIZE
     n = cp.n_draws if tilt is None else tilt.n_cycles
     first = start // B
-    last = max(first, -(-stop // B))
+    last = -(-stop // B) if stop > start else first
     # Results over the whole blocks; the range's part of them is returned.
     out = _Out.empty(cp.n_tasks, (last - first) * B)
     per_pass = max(1, PASS_DRAWS // max(1, n * B))

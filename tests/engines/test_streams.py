@@ -239,3 +239,14 @@ def test_engines_agree_with_more_than_eight_updates_per_task() -> None:
     for f in FIELDS:
         np.testing.assert_array_equal(getattr(des, f), getattr(vec, f), err_msg=f)
     assert len(set(vec.peak_aoi[:, 0].tolist())) > 3
+
+
+def test_empty_ranges_and_plans_without_draws(plan: Plan) -> None:
+    empty = simulate_chunk(plan, 1, B + 5, B + 5)
+    assert len(empty) == 0 and empty.task_aoi.shape == (0, plan.scenario.n_tasks)
+    idle = Plan(plan.scenario, "sequence", ())
+    T, N = plan.scenario.horizon_slots, plan.scenario.n_tasks
+    for engine in ("vectorized", "des"):
+        res = simulate_chunk(idle, 1, B - 2, B + 2, engine=engine)
+        assert res.task_aoi.tolist() == [[T * (T + 1) // 2] * N] * 4
+        assert res.peak_aoi.tolist() == [[T] * N] * 4
