@@ -163,6 +163,9 @@ class Pairing:
 
     def wait(self, key: Hashable, start: int, y: np.ndarray, shift: float) -> None:
         """Keep scores of ``key`` from ``start`` (restored from a store, say)."""
+        # A chunk's totals are a view of its whole record buffer (about 14 values per
+        # replication): keep a copy of the scores only, not the buffer.
+        y = y.copy() if y.base is not None else y
         self.waiting[key][start] = (start + len(y), y, shift)
 
     def _covered(self, key: Hashable, at: int) -> int:

@@ -664,6 +664,13 @@ class CampaignStore:
                 (t, status, replications_run, None if record is None else _dumps(record), run))
             self.con.execute("INSERT OR REPLACE INTO meta (key, value) VALUES ('ended_at', ?)",
                              (t,))
+        if self.keep == "summary":
+            # The waiting scores of a summary store come and go chunk by chunk: give
+            # their pages back (a few MB at most; the rows of a rows store never go).
+            try:
+                self.con.execute("VACUUM")
+            except sqlite3.OperationalError:  # a reader holds it: only larger, not wrong
+                pass
 
     def runs(self) -> list[dict[str, Any]]:
         cur = self.con.execute("SELECT * FROM runs ORDER BY run")
