@@ -118,7 +118,7 @@ def _summary(result: dict[str, Any]) -> str:
         rng = "" if m["ratio_min"] == m["ratio_max"] else \
             f" [{m['ratio_min']:.3g}, {m['ratio_max']:.3g}]"
         rows.append((m["name"], _side(m["a"]), _side(m["b"]), f"{m['ratio']:.3g}{rng}",
-                     f"{m['direction']} {m['target']:g} {m['unit']}",
+                     f"{m['direction']} {m['target']:.3g} {m['unit']}",
                      "yes" if m["met"] else "NO"))
     w = [max(len(r[k]) for r in rows) for k in range(len(rows[0]))]
     lines = ["  ".join(c.ljust(w[k]) for k, c in enumerate(r)).rstrip() for r in rows]
