@@ -322,7 +322,7 @@ def test_invalid_points_are_recorded_as_failed_while_the_others_complete(tmp_pat
 def quick_store(tmp_path_factory: pytest.TempPathFactory) -> Path:
     store = tmp_path_factory.mktemp("quick") / "quick.sqlite"
     assert cli.main(["campaign", "run", "quick_campaign", "--store", str(store), "--jobs", "2",
-                     "--quiet"]) == 0
+                     "--quiet", "--set", "replications.keep=rows"]) == 0  # export reads rows
     return store
 
 
@@ -341,7 +341,7 @@ def test_cli_run_then_status(quick_store: Path, capsys: pytest.CaptureFixture[st
 
 def test_cli_rerun_runs_nothing(quick_store: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert cli.main(["campaign", "run", "quick_campaign", "--store", str(quick_store),
-                     "--json"]) == 0
+                     "--json", "--set", "replications.keep=rows"]) == 0
     rec = json.loads(capsys.readouterr().out)
     assert rec["replications_run"] == 0 and rec["status"] == "complete"
     assert rec["replications_stored"] == 1200

@@ -308,3 +308,32 @@ def test_a_sequential_campaign_stops_at_the_same_counts_both_ways(tmp_path: Path
     assert (n > 200).all() and (n < 40000).all()
     assert campaign_summary(summ).replications.tolist() == n.tolist()
     assert_same_summaries(rows, summ)
+
+
+# --------------------------------------------------------------------------- #
+# older stores
+# --------------------------------------------------------------------------- #
+def test_a_schema_4_store_is_read_as_rows(tmp_path: Path) -> None:
+    path = tmp_path / "old.sqlite"
+    c = campaign("rows", **{"replications.count": 20})
+    run_campaign(c, path, n_jobs=1, progress=False)
+    con = sqlite3.connect(path)
+    with con:
+        for t in ("accumulators", "pairs", "pending"):
+            con.execute(f"DROP TABLE {t}")
+        d = json.loads(con.execute("SELECT value FROM meta WHERE key = "
+                                   "'campaign_definition'").fetchone()[0])
+        del d["keep"]
+        con.execute("UPDATE meta SET value = ? WHERE key = 'campaign_definition'",
+                    (json.dumps(d),))
+        con.execute("UPDATE meta SET value = '4' WHERE key = 'schema_version'")
+    con.close()
+    with open_store(path) as st:
+        assert st.keep == "rows" and st.count() == 120
+    assert campaign_status(path)["keep"] == "rows"
+    assert campaign_summary(path).replications.tolist() == [20] * 6
+    assert (campaign_paired(path).diff_n == 20).all()
+    assert export(path, "csv", tmp_path / "old.csv") == 120
+    with pytest.raises(StoreError, match="has schema version 4, this aoi-des continues "
+                                         "version 5 only"):
+        run_campaign(c, path, n_jobs=1, progress=False)

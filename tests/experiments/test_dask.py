@@ -24,7 +24,8 @@ from aoi_des.experiments.store import open_store
 pytest.importorskip("dask.distributed")
 
 #: quick_campaign at T = 3000 with 200 replications: small, still two cycles per plan.
-SMALL = {"overrides.timing.horizon_slots": 3000, "replications.count": 200}
+SMALL = {"overrides.timing.horizon_slots": 3000, "replications.count": 200,
+         "replications.keep": "rows"}  # compared row by row
 
 
 def frame(store: Path) -> pd.DataFrame:

@@ -46,7 +46,7 @@ def one_point(replications: dict[str, Any], tmp_path: Path, jobs: int = 2,
         "replications_per_order": per_order,
         "overrides": {"timing.horizon_slots": OVERRIDES["timing.horizon_slots"]},
         "grid": {"sensing.p_th": [OVERRIDES["sensing.p_th"]]},
-        "replications": replications})
+        "replications": {**replications, "keep": "rows"}})  # compared row by row
     store = tmp_path / "one.sqlite"
     rec = run_campaign(c, store, n_jobs=jobs, progress=False)
     assert rec.status == "complete"

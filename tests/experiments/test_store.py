@@ -40,13 +40,14 @@ TINY: dict[str, Any] = {
     "seed": 11,
     "overrides": {"timing.horizon_slots": 2000},
     "grid": {"sensing.p_th": [0.9, 0.99]},
-    "replications": {"count": 60},
+    "replications": {"count": 60, "keep": "rows"},  # these tests read the rows back
 }
 
 
 def tiny(**kw: Any) -> Any:
     d = copy.deepcopy(TINY)
     d.update(kw)
+    d["replications"].setdefault("keep", "rows")
     return campaign_from_dict(d)
 
 
@@ -359,7 +360,8 @@ def test_a_failing_simulation_chunk_fails_its_pair_only(tmp_path: Path,
 # ---------------------------------------------------------------------------
 #: quick_campaign through the SimPy engine (~3 ms per replication at T = 6000):
 #: 4 x 600 replications in chunks of ~0.2 s, several seconds on 2 workers.
-KILL_SET = ["--set", "link=los-nlos", "--set", "replications.count=600"]
+KILL_SET = ["--set", "link=los-nlos", "--set", "replications.count=600", "--set",
+            "replications.keep=rows"]
 
 
 def test_kill_9_then_resume_equals_an_uninterrupted_run(tmp_path: Path) -> None:
@@ -397,7 +399,8 @@ def test_kill_9_then_resume_equals_an_uninterrupted_run(tmp_path: Path) -> None:
         assert st.runs()[-1]["status"] == "running"  # never closed
     assert 300 <= killed < total
 
-    c = load_campaign("quick_campaign", {"link": "los-nlos", "replications.count": 600})
+    c = load_campaign("quick_campaign", {"link": "los-nlos", "replications.count": 600,
+                                         "replications.keep": "rows"})
     rec = run_campaign(c, store, n_jobs=2, progress=False)
     assert rec.status == "complete"
     assert rec.replications_run == total - killed  # only what was missing ran
@@ -469,12 +472,12 @@ def test_a_store_of_the_previous_schema_is_read_but_not_resumed(tmp_path: Path) 
     with open_store(path) as st:
         assert st.count() == 80 and st.payloads(0, "greedy") == {}
     with pytest.raises(StoreError, match="has schema version 3, this aoi-des continues "
-                                         "version 4 only"):
+                                         "version 5 only"):
         run_campaign(c, path, n_jobs=1, progress=False)
     con = sqlite3.connect(path)
     with con:
         con.execute("UPDATE meta SET value = '2' WHERE key = 'schema_version'")
     con.close()
     with pytest.raises(StoreError, match="has schema version 2, this aoi-des reads versions "
-                                         "3, 4"):
+                                         "3, 4, 5"):
         open_store(path)
