@@ -166,39 +166,45 @@ BLOCK_ELEMENTS = 1 << 18
 
 @dataclass
 class _BlockIndex:
-    """Flat-index offsets of a block's candidates, laid out (M, N, L), shifted per block.
+    """What the candidates of every block share, laid out (M, N, L).
 
     Candidate (m, n) ending at instant ``b0 + l`` started at ``u = b0 +
-    lag[m, n, l]`` (``lag = l - tau``): cell ``(u, m)`` is element ``u M +
-    m`` of the flat ``V``, and its task-``n`` state element ``(m W + u -
-    base) N + n`` of the flat window of states (W instants per class from
-    ``base``). Pairs that cannot deliver are indexed as if they lasted
-    ``tau_min`` (in range; their values are masked). The offsets are
-    computed once for the longest block; ``buffers`` are reused.
+    lag[m, n, l]`` (``lag = l - tau``). The values ``V[u, m]`` are read from
+    ``VT`` (the values by class, ``VT[m, u]``) and the task-``n`` states from
+    the window ``S[m, n, u - base]``: for a pair (m, n), the ``L`` instants
+    of a block are ``L`` consecutive elements of both, so a block's
+    candidates are gathered as M x N contiguous runs (through sliding-window
+    views) instead of element by element. Pairs that cannot deliver are
+    indexed as if they lasted ``tau_min`` (in range; their values are
+    masked). ``VT`` and ``S`` have ``length`` spare instants at their end,
+    so that the runs of a block cut short by the horizon stay in range.
     """
 
+    tau: np.ndarray
     lag: np.ndarray
-    v_offset: np.ndarray
     lag_Ts: np.ndarray
-    s_offset: np.ndarray
     P: np.ndarray
     ok: np.ndarray
     all_ok: bool
     always_valid_from: int
-    buffers: tuple[np.ndarray, ...]
+    classes: np.ndarray
+    tasks: np.ndarray
+    VT: np.ndarray
+    VT_runs: np.ndarray
+    S_runs: np.ndarray
+    buffer: np.ndarray
 
     @classmethod
-    def of(cls, d: DpTables, length: int, window: int, tau_min: int) -> _BlockIndex:
+    def of(cls, d: DpTables, length: int, S: np.ndarray, tau_min: int) -> _BlockIndex:
         M, N = d.M, d.N
         tau = np.where(d.ok, d.tau, tau_min)
         lag = np.arange(length)[None, None, :] - tau[:, :, None]      # (M, N, L)
-        m = np.arange(M)[:, None, None]
         start = int(d.tau[d.ok].max()) + 1 if d.ok.any() else d.T + 1
-        buffers = (np.empty(lag.shape, dtype=np.int64), np.empty(lag.shape), np.empty(lag.shape),
-                   np.empty(lag.shape))
-        return cls(lag, lag * M + m, lag + d.Ts[:, :, None],
-                   m * (window * N) + lag * N + np.arange(N)[None, :, None], d.P[:, :, None],
-                   d.ok[:, :, None], bool(d.ok.all()), start, buffers)
+        VT = np.full((M, d.T + 1 + length), -np.inf)
+        win = np.lib.stride_tricks.sliding_window_view
+        return cls(tau, lag, lag + d.Ts[:, :, None], d.P[:, :, None], d.ok[:, :, None],
+                   bool(d.ok.all()), start, np.arange(M)[:, None], np.arange(N)[None, :], VT,
+                   win(VT, length, axis=1), win(S, length, axis=2), np.empty(lag.shape))
 
 
 def _candidate_values(d: DpTables, S: np.ndarray, base: int, b0: int, L: int, ix: _BlockIndex
@@ -209,28 +215,46 @@ def _candidate_values(d: DpTables, S: np.ndarray, base: int, b0: int, L: int, ix
     instants are integers, so ``(lag + Ts) + b0`` is ``u + Ts`` exactly);
     ``-inf`` where the cycle would start before instant 1 or cannot deliver.
     """
-    M, N = d.M, d.N
+    N = d.N
+    W = S.shape[2]
     w = (d.T - (b0 + np.arange(L)) + 1).astype(float)
     if b0 < ix.always_valid_from:
         u = ix.lag[..., :L] + b0
         valid = ix.ok & (u >= 1)
         uu = np.where(valid, u, 0)
         rows = np.where(valid, u - base, 0)  # invalid ones read row 0: masked below
-        prev = S.reshape(-1).take(ix.s_offset[..., :L] + (rows - ix.lag[..., :L]) * N)
-        cand = (d.V.reshape(-1).take(uu * M + np.arange(M)[:, None, None])
+        prev = S.reshape(-1).take((ix.classes[:, :, None] * N + ix.tasks[:, :, None]) * W
+                                  + rows)
+        cand = (ix.VT.reshape(-1).take(uu + ix.classes[:, :, None] * ix.VT.shape[1])
                 + ix.P * (uu + d.Ts[:, :, None] - prev) * w)
         return np.where(valid, cand, -np.inf)
-    ib, vg, sg, x = (b[..., :L] for b in ix.buffers)
-    np.add(ix.v_offset[..., :L], b0 * M, out=ib)
-    d.V.reshape(-1).take(ib, out=vg)
-    np.add(ix.s_offset[..., :L], (b0 - base) * N, out=ib)
-    S.reshape(-1).take(ib, out=sg)
-    np.add(ix.lag_Ts[..., :L], b0, out=x)
-    np.subtract(x, sg, out=x)
+    u0 = b0 - ix.tau                                              # (M, N), >= 1 here
+    vg = ix.VT_runs[ix.classes, u0, :L]
+    x = ix.S_runs[ix.classes, ix.tasks, u0 - base, :L]
+    y = np.add(ix.lag_Ts[..., :L], b0, out=ix.buffer[..., :L])
+    np.subtract(y, x, out=x)
     np.multiply(ix.P, x, out=x)
     np.multiply(x, w, out=x)
     np.add(vg, x, out=x)
-    return x if ix.all_ok else np.where(ix.ok, x, -np.inf)
+    return x if ix.all_ok else np.where(ix.ok[..., :1], x, -np.inf)
+
+
+def _best_origin(cand: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(max, argmax)`` over the first axis of ``cand`` (M, N, L), the first of equals.
+
+    A running maximum over the M origin classes on (N, L) slices: the
+    values and indices of ``np.argmax(cand, axis=0)`` (no candidate is NaN:
+    a value is finite or ``-inf``), without the transposed copy argmax
+    makes of an array reduced over its first axis.
+    """
+    best = cand[0].copy()
+    arg = np.zeros(best.shape, dtype=np.int64)
+    better = np.empty(best.shape, dtype=bool)
+    for m in range(1, cand.shape[0]):
+        np.greater(cand[m], best, out=better)
+        np.copyto(best, cand[m], where=better)
+        np.copyto(arg, m, where=better)
+    return best, arg
 
 
 def _block_candidates(d: DpTables, S: np.ndarray, base: int, t: np.ndarray, ix: _BlockIndex
@@ -249,8 +273,8 @@ def _block_candidates(d: DpTables, S: np.ndarray, base: int, t: np.ndarray, ix: 
     fval = np.where(d.ftau[None, :] == t[:, None], d.fP[None] * (d.fTs[None] - d.g0)
                     * (T - t + 1)[:, None], -np.inf)        # (L, N)
     if d.pairwise:
-        from_c = np.argmax(cand, axis=0).T                  # (L, N)
-        best = np.take_along_axis(cand, from_c.T[None], axis=0)[0].T
+        best_nl, from_c_nl = _best_origin(cand)             # (N, L)
+        best, from_c = best_nl.T, from_c_nl.T               # (L, N)
         task = np.broadcast_to(np.arange(N), (L, N)).copy()
         from_t = t[:, None] - d.tau[from_c, np.arange(N)[None, :]]
         use_first = fval > best
@@ -278,26 +302,30 @@ def fill_blocked(d: DpTables) -> None:
     whole block are computed at once from final cells
     (:func:`_block_candidates`); the idle branch is then a running maximum
     within the block. Every cell's task states are kept (an idle cell's are
-    its predecessor's) in a window of instants per class, slid forward so
-    that it holds the last ``tau_max + 1`` instants before a block, the only
-    ones a cell of the block can start from. Same cells, values and choices
-    as :func:`fill_slotwise` (ties go to the cycle over the idle branch in
-    both).
+    its predecessor's) in a window of instants per class and task, slid
+    forward so that it holds the last ``tau_max + 1`` instants before a
+    block, the only ones a cell of the block can start from. Same cells,
+    values and choices as :func:`fill_slotwise` (ties go to the cycle over
+    the idle branch in both).
     """
     T, M, N = d.T, d.M, d.N
     tau_min = int(min(d.tau[d.ok].min() if d.ok.any() else T + 1,
                       d.ftau[d.ftau > 0].min() if (d.ftau > 0).any() else T + 1))
     tau_min = max(min(tau_min, max(1, BLOCK_ELEMENTS // (M * N))), 1)
     tau_max = int(d.tau[d.ok].max()) if d.ok.any() else 0
-    S = np.full((M, min(T + 1, 2 * (tau_max + tau_min) + 2), N), d.g0)
-    base = 0  # S[:, r] holds instant base + r
-    ix = _BlockIndex.of(d, min(tau_min, T), S.shape[1], tau_min)
+    length = min(tau_min, T)
+    width = min(T + 1, 2 * (tau_max + tau_min) + 2)
+    # S[m, n, r]: the task-n state of cell (base + r, m); `length` spare columns.
+    S = np.empty((M, N, width + length))
+    S[...] = d.g0[None, :, None]
+    base = 0
+    ix = _BlockIndex.of(d, length, S, tau_min)
     b0 = 1
     while b0 <= T:
         b1 = min(b0 + tau_min, T + 1)
-        if b1 - base > S.shape[1]:
+        if b1 - base > width:
             keep = b0 - tau_max - 1
-            S[:, : b0 - keep] = S[:, keep - base: b0 - base]
+            S[:, :, : b0 - keep] = S[:, :, keep - base: b0 - base].copy()
             base = keep
         t = np.arange(b0, b1)
         best, task, from_c, from_t = _block_candidates(d, S, base, t, ix)
@@ -308,6 +336,7 @@ def fill_blocked(d: DpTables) -> None:
         if b0 == 1:
             is_new[0] = np.isfinite(best[0])
         d.V[b0:b1] = run[1:]
+        ix.VT[:, b0:b1] = run[1:].T
         reach = np.isfinite(run[1:])
         d.back_task[b0:b1] = np.where(is_new, task, np.where(reach, -1, -2))
         d.back_t[b0:b1] = np.where(is_new, from_t, t[:, None] - 1)
@@ -318,25 +347,26 @@ def fill_blocked(d: DpTables) -> None:
 
 def _store_block_states(d: DpTables, S: np.ndarray, base: int, b0: int, is_new: np.ndarray,
                         task: np.ndarray, from_c: np.ndarray, from_t: np.ndarray) -> None:
-    """States of the block's cells into the window ``S[c, t - base]``.
+    """States of the block's cells into the window ``S[c, :, t - base]``.
 
     A new cell gets its origin's states with the task updated; an idle cell
     those of the last new cell of its class in the block, or of the cell
-    before the block.
+    before the block. The block's states are assembled by instant (L + 1,
+    M, N), row 0 the cell before the block, and written at once.
     """
-    L = is_new.shape[0]
+    L, M = is_new.shape
+    rows = np.empty((L + 1, M, d.N))
+    rows[0] = S[:, :, b0 - 1 - base]
     li, ci = np.nonzero(is_new)
     if len(li):
         ft, fc, n = from_t[li, ci], from_c[li, ci], task[li, ci]
         first = fc < 0
         fc0 = np.maximum(fc, 0)
-        src = np.where(first[:, None], d.g0, S[fc0, np.where(first, 0, ft - base)])
+        src = np.where(first[:, None], d.g0, S[fc0, :, np.where(first, 0, ft - base)])
         p_n = np.where(first, d.fP[n], d.P[fc0, n])
         g = np.where(first, d.fTs[n], ft + d.Ts[fc0, n])
-        rows = np.arange(len(li))
-        src[rows, n] = d.updated_state(src[rows, n], p_n, g)
-        S[ci, b0 + li - base] = src
+        k = np.arange(len(li))
+        src[k, n] = d.updated_state(src[k, n], p_n, g)
+        rows[1 + li, ci] = src
     last = np.maximum.accumulate(np.where(is_new, np.arange(L)[:, None], -1), axis=0)
-    li, ci = np.nonzero(~is_new)
-    if len(li):
-        S[ci, b0 + li - base] = S[ci, b0 + last[li, ci] - base]
+    S[:, :, b0 - base: b0 - base + L] = rows[last + 1, np.arange(M)[None, :]].transpose(1, 2, 0)
