@@ -212,12 +212,15 @@ def positions_along_polyline(waypoints_m: ArrayLike, arc_m: ArrayLike) -> FloatA
     s = np.asarray(arc_m, dtype=float)
     if len(w) == 1:
         return np.broadcast_to(w[0], (*s.shape, 3)).copy()
-    seg = np.linalg.norm(np.diff(w, axis=0), axis=1)
+    legs = w[1:] - w[:-1]
+    seg = np.linalg.norm(legs, axis=1)
     cum = np.concatenate([[0.0], np.cumsum(seg)])
-    s = np.clip(s, 0.0, cum[-1])
-    i = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(seg) - 1)
-    frac = np.where(seg[i] > 0, (s - cum[i]) / np.where(seg[i] > 0, seg[i], 1.0), 0.0)
-    return w[i] + frac[..., None] * (w[i + 1] - w[i])
+    s = np.minimum(np.maximum(s, 0.0), cum[-1])
+    i = np.minimum(np.maximum(np.searchsorted(cum, s, side="right") - 1, 0), len(seg) - 1)
+    # Per leg first (a few), then gathered: the arithmetic of w[i] + frac (w[i + 1] - w[i]).
+    moving = seg > 0
+    frac = np.where(moving[i], (s - cum[i]) / np.where(moving, seg, 1.0)[i], 0.0)
+    return w[i] + frac[..., None] * legs[i]
 
 
 def sensing_flight(

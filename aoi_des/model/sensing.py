@@ -117,8 +117,9 @@ def _flight_time_equation(x: FloatArray, Ts: FloatArray, d0: float, xi: float, v
     # m ln m - (1-m) ln(1-m) - (1-m)(d xi - Ts xi v) with m = 1 - exp(-xi (d - v x));
     # x [slots], v [m/slot]. Its root is the stationary point of the update's
     # success probability in the flight time, for a fixed sensing time Ts.
-    one_minus_m = np.exp(-xi * (d0 - v * x))
-    m = -np.expm1(-xi * (d0 - v * x))
+    z = -xi * (d0 - v * x)
+    one_minus_m = np.exp(z)
+    m = -np.expm1(z)
     with np.errstate(divide="ignore", invalid="ignore"):
         mlm = np.where(m > 0, m * np.log(m), 0.0)
     return mlm - one_minus_m * np.log(one_minus_m) - one_minus_m * (d0 * xi - Ts * xi * v)
@@ -143,7 +144,9 @@ def _chandrupatla(func: Callable[..., FloatArray], a: FloatArray, b: FloatArray,
     f1 = np.asarray(func(x1, *args_), dtype=float)
     f2 = np.asarray(func(x2, *args_), dtype=float)
     xatol, xrtol, fatol = 4 * _FINFO.smallest_normal, 4 * _FINFO.eps, _FINFO.smallest_normal
-    frtol = 0 * np.minimum(np.abs(f1), np.abs(f2))
+    # scipy's f tolerance fatol + frtol, with frtol = 0 * min(|f1|, |f2|) of the
+    # bracket's ends (NaN where one is infinite): fixed per element.
+    ftol = fatol + 0 * np.minimum(np.abs(f1), np.abs(f2))
     maxiter = np.log2(_FINFO.max) - np.log2(_FINFO.smallest_normal)
     out = np.zeros(x1.shape)
     active = np.arange(x1.size)
@@ -155,7 +158,7 @@ def _chandrupatla(func: Callable[..., FloatArray], a: FloatArray, b: FloatArray,
         small = np.abs(f1) < np.abs(f2)
         xmin = np.where(small, x1, x2)
         fmin = np.where(small, f1, f2)
-        stop = np.abs(fmin) <= fatol + frtol
+        stop = np.abs(fmin) <= ftol
         bad = ((np.sign(f1) == np.sign(f2))
                | ~(np.isfinite(x1) & np.isfinite(x2)) | (np.isnan(f1) & np.isnan(f2))) & ~stop
         xmin[bad] = np.nan
@@ -166,7 +169,7 @@ def _chandrupatla(func: Callable[..., FloatArray], a: FloatArray, b: FloatArray,
             out[active[stop]] = xmin[stop]
             keep = ~stop
             active = active[keep]
-            x1, f1, x2, f2, frtol, dx, tol = (v[keep] for v in (x1, f1, x2, f2, frtol, dx, tol))
+            x1, f1, x2, f2, ftol, dx, tol = (v[keep] for v in (x1, f1, x2, f2, ftol, dx, tol))
             if nit:
                 x3, f3 = x3[keep], f3[keep]
             args_ = [v[keep] if v.ndim else v for v in args_]
@@ -175,17 +178,17 @@ def _chandrupatla(func: Callable[..., FloatArray], a: FloatArray, b: FloatArray,
         if nit:
             # Inverse quadratic interpolation where it is safe, else bisection
             # (Chandrupatla 1997, eq. 1), kept away from the ends of the bracket.
-            with np.errstate(divide="ignore", invalid="ignore"):
+            # Computed on every element and selected (elementwise: the same
+            # numbers as on the safe ones alone); clip as min(max(.)).
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
                 xi1 = (x1 - x2) / (x3 - x2)
                 phi1 = (f1 - f2) / (f3 - f2)
                 alpha = (x3 - x1) / (x2 - x1)
                 j = ((1 - np.sqrt(1 - xi1)) < phi1) & (phi1 < np.sqrt(xi1))
-                t = np.full_like(alpha, 0.5)
-                f1j, f2j, f3j, aj = f1[j], f2[j], f3[j], alpha[j]
-                t[j] = (f1j / (f1j - f2j) * f3j / (f3j - f2j)
-                        - aj * f1j / (f3j - f1j) * f2j / (f2j - f3j))
+                t = np.where(j, f1 / (f1 - f2) * f3 / (f3 - f2)
+                             - alpha * f1 / (f3 - f1) * f2 / (f2 - f3), 0.5)
             tl = 0.5 * tol / dx
-            x = x1 + np.clip(t, tl, 1 - tl) * (x2 - x1)
+            x = x1 + np.minimum(np.maximum(t, tl), 1 - tl) * (x2 - x1)
         else:
             x = x1 + 0.5 * (x2 - x1)
         f = np.asarray(func(x, *args_), dtype=float)

@@ -146,6 +146,11 @@ class SensingFlight:
                    previous_generation, cache if cache is not None else TransmissionCache())
 
     @cached_property
+    def closest_m(self) -> FloatArray:
+        """Smallest distance [m] to the target in the first ``k`` slots, ``k = 0..kmax``."""
+        return np.minimum.accumulate(self.distance_m)
+
+    @cached_property
     def attempts(self) -> NDArray[np.int64]:
         """Fewest attempts meeting ``p_th`` after ``k`` flight slots, ``k = 0..kmax``.
 

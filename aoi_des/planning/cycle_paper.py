@@ -103,10 +103,12 @@ def _step_gain_bounds(f: SensingFlight, Ts: FloatArray, transmission_slots: floa
     """An upper bound on the ``G_avg`` of :func:`_step_designs` at each sensing time [slots].
 
     A design of sensing time ``T_s`` makes ``omega <= floor(T_s / t0)``
-    attempts, none closer than the closest point of the flight, so its
-    ``P`` is at most that of ``floor(T_s / t0)`` attempts there (taken
-    1e-12 larger, a margin over the rounding of the two evaluations); its
-    own sensing time ``k + omega t0`` lies in ``(T_s - t0, T_s]``. The
+    attempts after a flight of ``k <= min(kmax, T_s - t0)`` slots, none
+    closer than the closest point of the flight's first ``min(kmax, T_s -
+    t0)`` slots, so its ``P`` is at most that of ``floor(T_s / t0)``
+    attempts there (taken 1e-12 larger, a margin over the rounding of the
+    two evaluations); its own sensing time ``k + omega t0`` lies in
+    ``(T_s - t0, T_s]``. The
     bound is eq. (13) with that ``P`` at the best of those sensing times
     (0 when the age factor is not positive), ``-inf`` where no design of
     the row can be feasible. The arithmetic is that of :func:`average_gain`,
@@ -116,8 +118,8 @@ def _step_gain_bounds(f: SensingFlight, Ts: FloatArray, transmission_slots: floa
     sc = f.scenario
     T, t0 = sc.horizon_slots, sc.sensing.attempt_slots
     xi, p_th = sc.sensing.xi_per_m, sc.sensing.p_th
-    d_min = float(np.min(f.distance_m))
-    P = update_success_probability(d_min, xi, Ts // t0) * (1 + 1e-12)
+    k_cap = np.minimum(f.kmax, Ts - t0).astype(np.int64)
+    P = update_success_probability(f.closest_m[k_cap], xi, Ts // t0) * (1 + 1e-12)
     bound = np.full(Ts.shape, -np.inf)
     for back in range(t0):
         ts = Ts - back
