@@ -117,12 +117,22 @@ def _flight_time_equation(x: FloatArray, Ts: FloatArray, d0: float, xi: float, v
     # m ln m - (1-m) ln(1-m) - (1-m)(d xi - Ts xi v) with m = 1 - exp(-xi (d - v x));
     # x [slots], v [m/slot]. Its root is the stationary point of the update's
     # success probability in the flight time, for a fixed sensing time Ts.
-    z = -xi * (d0 - v * x)
+    # In place, operation for operation: -xi (d0 - v x), then
+    # (mlm - (1-m) ln(1-m)) - (1-m) (d0 xi - Ts xi v), mlm = m ln m (0 unless m > 0).
+    z = np.multiply(x, v)
+    np.subtract(d0, z, out=z)
+    np.multiply(z, -xi, out=z)
     one_minus_m = np.exp(z)
-    m = -np.expm1(z)
+    m = np.negative(np.expm1(z, out=z), out=z)
     with np.errstate(divide="ignore", invalid="ignore"):
-        mlm = np.where(m > 0, m * np.log(m), 0.0)
-    return mlm - one_minus_m * np.log(one_minus_m) - one_minus_m * (d0 * xi - Ts * xi * v)
+        mlm = np.log(m)
+        np.multiply(mlm, m, out=mlm)
+        np.copyto(mlm, 0.0, where=~(m > 0))
+        term = np.log(one_minus_m)
+    np.multiply(term, one_minus_m, out=term)
+    np.subtract(mlm, term, out=mlm)
+    np.multiply(one_minus_m, d0 * xi - Ts * xi * v, out=one_minus_m)
+    return np.subtract(mlm, one_minus_m, out=mlm)
 
 
 def _chandrupatla(func: Callable[..., FloatArray], a: FloatArray, b: FloatArray,
