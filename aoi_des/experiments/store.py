@@ -39,25 +39,11 @@ Tables
     that a resumed campaign does not plan again. Schema version 4 added the
     table (and the replication streams of this version differ from version
     3's).
-``accumulators``
-    Summary mode (``[replications] keep = "summary"``, the default): one row
-    per (point, policy, chunk) -- ``start``, ``stop`` (the replications
-    ``start..stop-1`` it covers), ``engine`` and ``state``, the JSON of the
-    chunk's :class:`~aoi_des.experiments.summary.JobSummary` (the total's
-    and each task's accumulators: exact integer sums for naive sampling).
-    The rows of a (point, policy) are merged into one ``0..n-1`` row when it
-    is done. Schema version 5 added the table.
-``pairs``
-    Summary mode: one row per (point, ``policy_a``, ``policy_b``, range) --
-    the accumulators (``state``, the JSON of a
-    :class:`~aoi_des.experiments.summary.Quantity`) of the paired difference
-    ``a - b`` over the replications ``start..stop-1`` (``a`` before ``b`` in
-    the campaign's policy order). Schema version 5.
-``pending``
-    Summary mode: the per-replication scores (``data``, ``dtype``) of a
-    chunk whose pairs are not folded yet, because another policy of the
-    point has not reached its indices; deleted once they are. A resumed run
-    reads them back, so a pair is folded once. Schema version 5.
+``accumulators``, ``pairs``, ``pending``
+    Summary mode (``[replications] keep = "summary"``, the default): the
+    accumulators per chunk of a (point, policy), the paired differences per
+    pair of policies and the scores waiting for their pairs
+    (:mod:`aoi_des.experiments.summarytables`). Schema version 5 added them.
 ``runs``
     One row per execution: start and end times [UTC ISO 8601], status
     (``running``, ``complete``, ``partial``, ``interrupted``, ``error``),
@@ -84,12 +70,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-import pandas as pd
-
 from aoi_des.engines.records import OrderInfo
 from aoi_des.errors import StoreError
 from aoi_des.experiments import claims
+from aoi_des.experiments.rowtables import RowTables
 from aoi_des.experiments.storefile import (
     check_file,
     connect,
@@ -97,14 +81,8 @@ from aoi_des.experiments.storefile import (
     explain,
     integrity,
 )
-from aoi_des.experiments.summary import (
-    JobSummary,
-    Quantity,
-    quantity_from_record,
-    quantity_record,
-    summary_from_record,
-    summary_record,
-)
+from aoi_des.experiments.summarytables import SUMMARY_SCHEMA, SUMMARY_TABLES, SummaryTables
+from aoi_des.experiments.summarytables import dumps as _dumps
 from aoi_des.experiments.versions import code_versions
 
 FORMAT = "aoi-des-campaign-store"
@@ -113,8 +91,7 @@ SCHEMA_VERSION = "5"
 #: payloads and was made with the replication streams of its version; versions
 #: 3 and 4 have rows only: they can be summarized and exported, not resumed).
 READABLE_VERSIONS = ("3", "4", SCHEMA_VERSION)
-#: Tables of schema version 5 (summary mode).
-SUMMARY_TABLES = ("accumulators", "pairs", "pending")
+
 
 _SCHEMA = """
 CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT) WITHOUT ROWID;
@@ -169,34 +146,6 @@ CREATE TABLE payloads (
     data BLOB NOT NULL,
     PRIMARY KEY (point, policy, "order")
 ) WITHOUT ROWID;
-CREATE TABLE accumulators (
-    point INTEGER NOT NULL,
-    policy TEXT NOT NULL,
-    start INTEGER NOT NULL,
-    stop INTEGER NOT NULL,
-    engine TEXT,
-    state TEXT NOT NULL,
-    PRIMARY KEY (point, policy, start)
-) WITHOUT ROWID;
-CREATE TABLE pairs (
-    point INTEGER NOT NULL,
-    policy_a TEXT NOT NULL,
-    policy_b TEXT NOT NULL,
-    start INTEGER NOT NULL,
-    stop INTEGER NOT NULL,
-    state TEXT NOT NULL,
-    PRIMARY KEY (point, policy_a, policy_b, start)
-) WITHOUT ROWID;
-CREATE TABLE pending (
-    point INTEGER NOT NULL,
-    policy TEXT NOT NULL,
-    start INTEGER NOT NULL,
-    stop INTEGER NOT NULL,
-    shift REAL NOT NULL,
-    dtype TEXT NOT NULL,
-    data BLOB NOT NULL,
-    PRIMARY KEY (point, policy, start)
-) WITHOUT ROWID;
 CREATE TABLE runs (
     run INTEGER PRIMARY KEY AUTOINCREMENT,
     started_at TEXT NOT NULL,
@@ -215,35 +164,9 @@ CREATE TABLE runs (
 """
 
 
-def _runs(idx: np.ndarray) -> list[tuple[int, int]]:
-    """Sorted unique indices as maximal runs ``[a, b)``."""
-    if idx.size == 0:
-        return []
-    breaks = np.flatnonzero(np.diff(idx) != 1) + 1
-    starts = np.concatenate([[0], breaks])
-    ends = np.concatenate([breaks, [idx.size]])
-    return [(int(idx[a]), int(idx[b - 1]) + 1) for a, b in zip(starts, ends, strict=True)]
-
-
 def now() -> str:
     """UTC time, ISO 8601 with milliseconds."""
     return _dt.datetime.now(_dt.UTC).isoformat(timespec="milliseconds")
-
-
-def _dumps(x: Any) -> str:
-    return json.dumps(x, separators=(",", ":"), default=_json_default)
-
-
-def _json_default(x: Any) -> Any:
-    if isinstance(x, np.integer):
-        return int(x)
-    if isinstance(x, np.floating):
-        return float(x)
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, tuple):
-        return list(x)
-    raise TypeError(f"not JSON serializable: {type(x).__name__}")
 
 
 @dataclass
@@ -259,7 +182,7 @@ class PlanRow:
     target_met: bool | None
 
 
-class CampaignStore:
+class CampaignStore(RowTables, SummaryTables):
     """An open campaign store (use :func:`open_for_run` or :func:`open_store`)."""
 
     def __init__(self, path: Path, con: sqlite3.Connection, run: int = 0) -> None:
@@ -388,84 +311,12 @@ class CampaignStore:
         return [PlanRow(r[0], r[1], r[2], r[3], r[4], r[5], json.loads(r[6]) if r[6] else None,
                         r[7], None if r[8] is None else bool(r[8])) for r in rows]
 
-    # -- replications -------------------------------------------------------
-    def add_chunk(self, point: int, policy: str, result: Any) -> int:
-        """Store one chunk (a ChunkResult) in one transaction; returns the rows added."""
-        rep = np.asarray(result.replication, dtype=np.int64)
-        task = np.asarray(result.task_aoi, dtype=np.int64)
-        peak = np.asarray(result.peak_aoi, dtype=np.int64)
-        tot = np.asarray(result.total_aoi, dtype=np.int64)
-        att = np.asarray(result.attempted, dtype=np.int64)
-        suc = np.asarray(result.successful, dtype=np.int64)
-        dlv = np.asarray(result.delivered, dtype=np.int64)
-        lw = np.asarray(result.log_weight, dtype=float)
-        engine = str(getattr(result, "engine", ""))
-        # JSON lists of integers, written directly (json.dumps costs 5x more).
-        task_txt = ["[" + ",".join(map(str, r)) + "]" for r in task.tolist()]
-        peak_txt = ["[" + ",".join(map(str, r)) + "]" for r in peak.tolist()]
-        rows = list(zip([point] * len(rep), [policy] * len(rep), rep.tolist(), tot.tolist(),
-                        task_txt, peak_txt, att.tolist(), suc.tolist(), dlv.tolist(),
-                        [engine] * len(rep), lw.tolist(), strict=True))
-        orders = [(point, policy, o.order, _dumps(o.record()))
-                  for o in (getattr(result, "orders", None) or ())]
-        with self._tx():
-            self.con.executemany(
-                'INSERT OR IGNORE INTO orders (point, policy, "order", record) '
-                "VALUES (?, ?, ?, ?)", orders)
-            before = self.con.total_changes
-            self.con.executemany(
-                "INSERT OR IGNORE INTO replications (point, policy, replication, total_aoi, "
-                "task_aoi, peak_aoi, attempted, successful, delivered, engine, log_weight) "
-                "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)", rows)
-            return self.con.total_changes - before
-
     def orders(self, point: int, policy: str) -> dict[int, OrderInfo]:
         """The stored orders of a randomized policy at a point, by index."""
         rows = self.con.execute(
             'SELECT "order", record FROM orders WHERE point = ? AND policy = ? ORDER BY "order"',
             (point, policy)).fetchall()
         return {int(k): OrderInfo.from_record(json.loads(r)) for k, r in rows}
-
-    def replication_indices(self, point: int, policy: str) -> np.ndarray:
-        rows = self.con.execute(
-            "SELECT replication FROM replications WHERE point = ? AND policy = ? "
-            "ORDER BY replication", (point, policy)).fetchall()
-        return np.array([r[0] for r in rows], dtype=np.int64)
-
-    def all_indices(self) -> dict[tuple[int, str], np.ndarray]:
-        """Stored replication indices of every (point, policy), sorted."""
-        out: dict[tuple[int, str], list[int]] = {}
-        for p, pol, r in self.con.execute(
-                "SELECT point, policy, replication FROM replications "
-                "ORDER BY point, policy, replication"):
-            out.setdefault((p, pol), []).append(r)
-        return {k: np.array(v, dtype=np.int64) for k, v in out.items()}
-
-    def samples(self, point: int, policy: str, stop: int | None = None
-                ) -> tuple[np.ndarray, np.ndarray]:
-        """Total AoI [slots] and log-weight of the stored replications ``0..stop-1``, in order."""
-        q = "SELECT total_aoi, log_weight FROM replications WHERE point = ? AND policy = ?"
-        args: tuple[Any, ...] = (point, policy)
-        if stop is not None:
-            q += " AND replication < ?"
-            args = (*args, int(stop))
-        rows = self.con.execute(q + " ORDER BY replication", args).fetchall()
-        return (np.array([r[0] for r in rows], dtype=np.int64),
-                np.array([r[1] for r in rows], dtype=float))
-
-    def total_aoi(self, point: int, policy: str, stop: int | None = None) -> np.ndarray:
-        """Total AoI of replications 0..stop-1 that are stored, in index order [slots]."""
-        return self.samples(point, policy, stop)[0]
-
-    def task_samples(self, point: int, policy: str, stop: int | None = None) -> np.ndarray:
-        """Per-task total AoI of the stored replications ``0..stop-1``, shape (n, N) [slots]."""
-        q = "SELECT task_aoi FROM replications WHERE point = ? AND policy = ?"
-        args: tuple[Any, ...] = (point, policy)
-        if stop is not None:
-            q += " AND replication < ?"
-            args = (*args, int(stop))
-        rows = self.con.execute(q + " ORDER BY replication", args).fetchall()
-        return np.array([json.loads(r[0]) for r in rows], dtype=np.int64)
 
     def count(self) -> int:
         """Replications stored: rows, or replications accumulated (summary mode)."""
@@ -474,168 +325,6 @@ class CampaignStore:
             n += int(self.con.execute(
                 "SELECT COALESCE(SUM(stop - start), 0) FROM accumulators").fetchone()[0])
         return n
-
-    def done_runs(self) -> dict[tuple[int, str], list[tuple[int, int]]]:
-        """Per (point, policy) the replications stored, as sorted runs ``[a, b)``
-        (of the rows, or of the accumulators' ranges)."""
-        out: dict[tuple[int, str], list[tuple[int, int]]] = {}
-        for key, idx in self.all_indices().items():
-            out[key] = _runs(idx)
-        if self.has_table("accumulators"):
-            for p, pol, a, b in self.con.execute(
-                    "SELECT point, policy, start, stop FROM accumulators "
-                    "ORDER BY point, policy, start"):
-                runs = out.setdefault((p, pol), [])
-                if runs and runs[-1][1] == a:
-                    runs[-1] = (runs[-1][0], b)
-                else:
-                    runs.append((a, b))
-        return out
-
-    # -- summary mode -------------------------------------------------------
-    def has_table(self, name: str) -> bool:
-        if self._tables is None:
-            self._tables = {r[0] for r in self.con.execute(
-                "SELECT name FROM sqlite_master WHERE type='table'")}
-        return name in self._tables
-
-    @property
-    def keep(self) -> str:
-        """``"summary"`` or ``"rows"``: what the campaign's definition keeps (rows before
-        schema version 5)."""
-        if not self.has_table("accumulators"):
-            return "rows"
-        definition = json.loads(self.meta().get("campaign_definition") or "{}")
-        return str(definition.get("keep", "rows"))
-
-    def add_summary(self, point: int, policy: str, start: int, stop: int, engine: str,
-                    summary: JobSummary, orders: Iterable[Any] = (),
-                    pairs: Iterable[tuple[str, str, int, int, Quantity]] = (),
-                    pending: tuple[np.ndarray, float] | None = None,
-                    released: Iterable[tuple[str, int]] = ()) -> None:
-        """Store one chunk's accumulators in one transaction.
-
-        With them: the chunk's orders (a randomized policy), the paired
-        differences folded by its arrival (``(a, b, start, stop, quantity)``),
-        its scores when they wait for another policy (``pending``: scores
-        and shift) and the waiting chunks it released (``(policy, start)``).
-        """
-        rows = [(point, policy, o.order, _dumps(o.record())) for o in orders]
-        with self._tx():
-            self.con.executemany(
-                'INSERT OR IGNORE INTO orders (point, policy, "order", record) '
-                "VALUES (?, ?, ?, ?)", rows)
-            self.con.execute(
-                "INSERT INTO accumulators (point, policy, start, stop, engine, state) "
-                "VALUES (?, ?, ?, ?, ?, ?)",
-                (point, policy, start, stop, engine, _dumps(summary_record(summary))))
-            self.con.executemany(
-                "INSERT INTO pairs (point, policy_a, policy_b, start, stop, state) "
-                "VALUES (?, ?, ?, ?, ?, ?)",
-                [(point, a, b, s0, s1, _dumps(quantity_record(q))) for a, b, s0, s1, q in pairs])
-            if pending is not None:
-                y, shift = pending
-                self.con.execute(
-                    "INSERT INTO pending (point, policy, start, stop, shift, dtype, data) "
-                    "VALUES (?, ?, ?, ?, ?, ?, ?)",
-                    (point, policy, start, start + len(y), float(shift), y.dtype.str,
-                     sqlite3.Binary(np.ascontiguousarray(y).tobytes())))
-            self.con.executemany("DELETE FROM pending WHERE point = ? AND policy = ? "
-                                 "AND start = ?", [(point, pol, a) for pol, a in released])
-
-    def release(self, point: int, released: Iterable[tuple[str, int]]) -> None:
-        """Delete waiting scores no pair needs any more (``(policy, start)``)."""
-        with self._tx():
-            self.con.executemany("DELETE FROM pending WHERE point = ? AND policy = ? "
-                                 "AND start = ?", [(point, pol, a) for pol, a in released])
-
-    def summary(self, point: int, policy: str, stop: int | None = None) -> JobSummary:
-        """The accumulators of the stored replications below ``stop``, merged by range."""
-        q = "SELECT state FROM accumulators WHERE point = ? AND policy = ?"
-        args: tuple[Any, ...] = (point, policy)
-        if stop is not None:
-            q += " AND stop <= ?"
-            args = (*args, int(stop))
-        out = JobSummary()
-        if not self.has_table("accumulators"):
-            return out
-        for (state,) in self.con.execute(q + " ORDER BY start", args):
-            out = out.merge(summary_from_record(json.loads(state)))
-        return out
-
-    def pairs(self, point: int, stop: int | None = None
-              ) -> dict[tuple[str, str], Quantity]:
-        """The paired differences ``a - b`` at a point, merged by range (below ``stop``)."""
-        out: dict[tuple[str, str], Quantity] = {}
-        if not self.has_table("pairs"):
-            return out
-        for a, b, s1, state in self.con.execute(
-                "SELECT policy_a, policy_b, stop, state FROM pairs WHERE point = ? "
-                "ORDER BY policy_a, policy_b, start", (point,)):
-            if stop is not None and s1 > stop:
-                continue
-            q = quantity_from_record(json.loads(state))
-            out[(a, b)] = out[(a, b)].merge(q) if (a, b) in out else q
-        return out
-
-    def pair_progress(self, point: int) -> dict[tuple[str, str], int]:
-        """Per pair of policies at a point, the end of its folded replications."""
-        return {(a, b): int(s) for a, b, s in self.con.execute(
-            "SELECT policy_a, policy_b, MAX(stop) FROM pairs WHERE point = ? "
-            "GROUP BY policy_a, policy_b", (point,))}
-
-    def pending(self, point: int) -> list[tuple[str, int, float, np.ndarray]]:
-        """The waiting scores at a point: ``(policy, start, shift, scores)``."""
-        return [(pol, int(a), float(sh), np.frombuffer(bytes(d), dtype=np.dtype(dt)))
-                for pol, a, sh, dt, d in self.con.execute(
-                    "SELECT policy, start, shift, dtype, data FROM pending WHERE point = ? "
-                    "ORDER BY policy, start", (point,))]
-
-    def compact(self, point: int, policies: Iterable[str], stop: int) -> None:
-        """Merge the accumulators of finished (point, policy) pairs into one
-        ``0..stop-1`` row each, and their paired differences into one row per pair
-        (the same merge, in the same order, as :meth:`summary` and :meth:`pairs`)."""
-        pols = list(policies)
-        merged = {p: self.summary(point, p, stop) for p in pols}
-        pairs = {k: q for k, q in self.pairs(point).items() if k[0] in pols or k[1] in pols}
-        spans = {k: self.con.execute(
-            "SELECT MIN(start), MAX(stop) FROM pairs WHERE point = ? AND policy_a = ? "
-            "AND policy_b = ?", (point, *k)).fetchone() for k in pairs}
-        engines = {p: self.con.execute(
-            "SELECT engine FROM accumulators WHERE point = ? AND policy = ? LIMIT 1",
-            (point, p)).fetchone() for p in pols}
-        with self._tx():
-            for p, s in merged.items():
-                if s.n != stop:
-                    continue
-                self.con.execute("DELETE FROM accumulators WHERE point = ? AND policy = ? "
-                                 "AND stop <= ?", (point, p, stop))
-                self.con.execute(
-                    "INSERT INTO accumulators (point, policy, start, stop, engine, state) "
-                    "VALUES (?, ?, 0, ?, ?, ?)",
-                    (point, p, stop, (engines[p] or [None])[0], _dumps(summary_record(s))))
-                self.con.execute("DELETE FROM pending WHERE point = ? AND policy = ?",
-                                 (point, p))
-            for (a, b), q in pairs.items():
-                lo, hi = spans[(a, b)]
-                if lo != 0 or hi - lo != q.n:
-                    continue
-                self.con.execute("DELETE FROM pairs WHERE point = ? AND policy_a = ? AND "
-                                 "policy_b = ?", (point, a, b))
-                self.con.execute(
-                    "INSERT INTO pairs (point, policy_a, policy_b, start, stop, state) "
-                    "VALUES (?, ?, ?, 0, ?, ?)", (point, a, b, hi, _dumps(quantity_record(q))))
-
-    def replications_frame(self) -> pd.DataFrame:
-        """All rows of ``replications`` as a DataFrame (JSON columns decoded to lists)."""
-        df = pd.read_sql_query(
-            "SELECT point, policy, replication, total_aoi, task_aoi, peak_aoi, attempted, "
-            "successful, delivered, engine, log_weight FROM replications "
-            "ORDER BY point, policy, replication",
-            self.con)
-        df["task_aoi"] = [json.loads(x) for x in df["task_aoi"]]
-        df["peak_aoi"] = [json.loads(x) for x in df["peak_aoi"]]
-        return df
 
     # -- runs ---------------------------------------------------------------
     def begin_run(self, backend: str, n_jobs: int, forced: bool) -> int:
@@ -763,7 +452,7 @@ def open_store(path: str | Path) -> CampaignStore:
 
 def _create(con: sqlite3.Connection, *, name: str, source: str, text: str,
             definition_hash: str, definition: Mapping[str, Any], seed: int) -> None:
-    for stmt in _SCHEMA.strip().split(";"):
+    for stmt in (_SCHEMA + SUMMARY_SCHEMA).strip().split(";"):
         if stmt.strip():
             con.execute(stmt)
     meta = {

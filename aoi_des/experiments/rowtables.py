@@ -1,0 +1,110 @@
+"""The per-replication rows of a campaign store (``[replications] keep = "rows"``).
+
+:class:`RowTables` is the part of :class:`~aoi_des.experiments.store.CampaignStore`
+that writes and reads the ``replications`` table (described in
+:mod:`aoi_des.experiments.store`): one row per (point, policy, replication).
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from aoi_des.experiments.summarytables import dumps as _dumps
+
+__all__ = ["RowTables"]
+
+
+class RowTables:
+    """Writing and reading the ``replications`` rows (a part of ``CampaignStore``)."""
+
+    con: sqlite3.Connection
+
+    def _tx(self) -> Any:  # pragma: no cover - provided by CampaignStore
+        raise NotImplementedError
+
+    def add_chunk(self, point: int, policy: str, result: Any) -> int:
+        """Store one chunk (a ChunkResult) in one transaction; returns the rows added."""
+        rep = np.asarray(result.replication, dtype=np.int64)
+        task = np.asarray(result.task_aoi, dtype=np.int64)
+        peak = np.asarray(result.peak_aoi, dtype=np.int64)
+        tot = np.asarray(result.total_aoi, dtype=np.int64)
+        att = np.asarray(result.attempted, dtype=np.int64)
+        suc = np.asarray(result.successful, dtype=np.int64)
+        dlv = np.asarray(result.delivered, dtype=np.int64)
+        lw = np.asarray(result.log_weight, dtype=float)
+        engine = str(getattr(result, "engine", ""))
+        # JSON lists of integers, written directly (json.dumps costs 5x more).
+        task_txt = ["[" + ",".join(map(str, r)) + "]" for r in task.tolist()]
+        peak_txt = ["[" + ",".join(map(str, r)) + "]" for r in peak.tolist()]
+        rows = list(zip([point] * len(rep), [policy] * len(rep), rep.tolist(), tot.tolist(),
+                        task_txt, peak_txt, att.tolist(), suc.tolist(), dlv.tolist(),
+                        [engine] * len(rep), lw.tolist(), strict=True))
+        orders = [(point, policy, o.order, _dumps(o.record()))
+                  for o in (getattr(result, "orders", None) or ())]
+        with self._tx():
+            self.con.executemany(
+                'INSERT OR IGNORE INTO orders (point, policy, "order", record) '
+                "VALUES (?, ?, ?, ?)", orders)
+            before = self.con.total_changes
+            self.con.executemany(
+                "INSERT OR IGNORE INTO replications (point, policy, replication, total_aoi, "
+                "task_aoi, peak_aoi, attempted, successful, delivered, engine, log_weight) "
+                "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)", rows)
+            return self.con.total_changes - before
+
+    def replication_indices(self, point: int, policy: str) -> np.ndarray:
+        rows = self.con.execute(
+            "SELECT replication FROM replications WHERE point = ? AND policy = ? "
+            "ORDER BY replication", (point, policy)).fetchall()
+        return np.array([r[0] for r in rows], dtype=np.int64)
+
+    def all_indices(self) -> dict[tuple[int, str], np.ndarray]:
+        """Stored replication indices of every (point, policy), sorted."""
+        out: dict[tuple[int, str], list[int]] = {}
+        for p, pol, r in self.con.execute(
+                "SELECT point, policy, replication FROM replications "
+                "ORDER BY point, policy, replication"):
+            out.setdefault((p, pol), []).append(r)
+        return {k: np.array(v, dtype=np.int64) for k, v in out.items()}
+
+    def samples(self, point: int, policy: str, stop: int | None = None
+                ) -> tuple[np.ndarray, np.ndarray]:
+        """Total AoI [slots] and log-weight of the stored replications ``0..stop-1``, in order."""
+        q = "SELECT total_aoi, log_weight FROM replications WHERE point = ? AND policy = ?"
+        args: tuple[Any, ...] = (point, policy)
+        if stop is not None:
+            q += " AND replication < ?"
+            args = (*args, int(stop))
+        rows = self.con.execute(q + " ORDER BY replication", args).fetchall()
+        return (np.array([r[0] for r in rows], dtype=np.int64),
+                np.array([r[1] for r in rows], dtype=float))
+
+    def total_aoi(self, point: int, policy: str, stop: int | None = None) -> np.ndarray:
+        """Total AoI of replications 0..stop-1 that are stored, in index order [slots]."""
+        return self.samples(point, policy, stop)[0]
+
+    def task_samples(self, point: int, policy: str, stop: int | None = None) -> np.ndarray:
+        """Per-task total AoI of the stored replications ``0..stop-1``, shape (n, N) [slots]."""
+        q = "SELECT task_aoi FROM replications WHERE point = ? AND policy = ?"
+        args: tuple[Any, ...] = (point, policy)
+        if stop is not None:
+            q += " AND replication < ?"
+            args = (*args, int(stop))
+        rows = self.con.execute(q + " ORDER BY replication", args).fetchall()
+        return np.array([json.loads(r[0]) for r in rows], dtype=np.int64)
+
+    def replications_frame(self) -> pd.DataFrame:
+        """All rows of ``replications`` as a DataFrame (JSON columns decoded to lists)."""
+        df = pd.read_sql_query(
+            "SELECT point, policy, replication, total_aoi, task_aoi, peak_aoi, attempted, "
+            "successful, delivered, engine, log_weight FROM replications "
+            "ORDER BY point, policy, replication",
+            self.con)
+        df["task_aoi"] = [json.loads(x) for x in df["task_aoi"]]
+        df["peak_aoi"] = [json.loads(x) for x in df["peak_aoi"]]
+        return df

@@ -1,0 +1,277 @@
+"""The summary-mode tables of a campaign store (schema version 5).
+
+Instead of one row per replication, a summary-mode store keeps the
+accumulators of :mod:`aoi_des.experiments.summary`. :class:`SummaryTables`
+is the part of :class:`~aoi_des.experiments.store.CampaignStore` that reads
+and writes them; the records are JSON (integers exact, floats by ``repr``:
+an exact round trip).
+
+Tables
+------
+``accumulators``
+    Summary mode (``[replications] keep = "summary"``, the default): one row
+    per (point, policy, chunk) -- ``start``, ``stop`` (the replications
+    ``start..stop-1`` it covers), ``engine`` and ``state``, the JSON of the
+    chunk's :class:`~aoi_des.experiments.summary.JobSummary` (the total's
+    and each task's accumulators: exact integer sums for naive sampling).
+    The rows of a (point, policy) are merged into one ``0..n-1`` row when it
+    is done. Schema version 5 added the table.
+``pairs``
+    Summary mode: one row per (point, ``policy_a``, ``policy_b``, range) --
+    the accumulators (``state``, the JSON of a
+    :class:`~aoi_des.experiments.summary.Quantity`) of the paired difference
+    ``a - b`` over the replications ``start..stop-1`` (``a`` before ``b`` in
+    the campaign's policy order). Schema version 5.
+``pending``
+    Summary mode: the per-replication scores (``data``, ``dtype``) of a
+    chunk whose pairs are not folded yet, because another policy of the
+    point has not reached its indices; deleted once they are. A resumed run
+    reads them back, so a pair is folded once. Schema version 5.
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+from collections.abc import Iterable
+from typing import Any
+
+import numpy as np
+
+from aoi_des.experiments.summary import (
+    JobSummary,
+    Quantity,
+    quantity_from_record,
+    quantity_record,
+    summary_from_record,
+    summary_record,
+)
+
+__all__ = ["SUMMARY_SCHEMA", "SUMMARY_TABLES", "SummaryTables", "dumps"]
+
+#: Tables of schema version 5 (summary mode).
+SUMMARY_TABLES = ("accumulators", "pairs", "pending")
+
+SUMMARY_SCHEMA = """
+CREATE TABLE accumulators (
+    point INTEGER NOT NULL,
+    policy TEXT NOT NULL,
+    start INTEGER NOT NULL,
+    stop INTEGER NOT NULL,
+    engine TEXT,
+    state TEXT NOT NULL,
+    PRIMARY KEY (point, policy, start)
+) WITHOUT ROWID;
+CREATE TABLE pairs (
+    point INTEGER NOT NULL,
+    policy_a TEXT NOT NULL,
+    policy_b TEXT NOT NULL,
+    start INTEGER NOT NULL,
+    stop INTEGER NOT NULL,
+    state TEXT NOT NULL,
+    PRIMARY KEY (point, policy_a, policy_b, start)
+) WITHOUT ROWID;
+CREATE TABLE pending (
+    point INTEGER NOT NULL,
+    policy TEXT NOT NULL,
+    start INTEGER NOT NULL,
+    stop INTEGER NOT NULL,
+    shift REAL NOT NULL,
+    dtype TEXT NOT NULL,
+    data BLOB NOT NULL,
+    PRIMARY KEY (point, policy, start)
+) WITHOUT ROWID;
+"""
+
+
+def dumps(x: Any) -> str:
+    """Compact JSON of a stored record (numpy scalars and arrays as plain values)."""
+    return json.dumps(x, separators=(",", ":"), default=_json_default)
+
+
+def _json_default(x: Any) -> Any:
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, np.floating):
+        return float(x)
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, tuple):
+        return list(x)
+    raise TypeError(f"not JSON serializable: {type(x).__name__}")
+
+
+def _runs(idx: np.ndarray) -> list[tuple[int, int]]:
+    """Sorted unique indices as maximal runs ``[a, b)``."""
+    if idx.size == 0:
+        return []
+    breaks = np.flatnonzero(np.diff(idx) != 1) + 1
+    starts = np.concatenate([[0], breaks])
+    ends = np.concatenate([breaks, [idx.size]])
+    return [(int(idx[a]), int(idx[b - 1]) + 1) for a, b in zip(starts, ends, strict=True)]
+
+
+class SummaryTables:
+    """Reading and writing the summary-mode tables (a part of ``CampaignStore``)."""
+
+    con: sqlite3.Connection
+    _tables: set[str] | None
+
+    def _tx(self) -> Any:  # pragma: no cover - provided by CampaignStore
+        raise NotImplementedError
+
+    def meta(self) -> dict[str, str]:  # pragma: no cover - provided by CampaignStore
+        raise NotImplementedError
+
+    def all_indices(self) -> dict[tuple[int, str], np.ndarray]:  # pragma: no cover
+        raise NotImplementedError
+
+    def done_runs(self) -> dict[tuple[int, str], list[tuple[int, int]]]:
+        """Per (point, policy) the replications stored, as sorted runs ``[a, b)``
+        (of the rows, or of the accumulators' ranges)."""
+        out: dict[tuple[int, str], list[tuple[int, int]]] = {}
+        for key, idx in self.all_indices().items():
+            out[key] = _runs(idx)
+        if self.has_table("accumulators"):
+            for p, pol, a, b in self.con.execute(
+                    "SELECT point, policy, start, stop FROM accumulators "
+                    "ORDER BY point, policy, start"):
+                runs = out.setdefault((p, pol), [])
+                if runs and runs[-1][1] == a:
+                    runs[-1] = (runs[-1][0], b)
+                else:
+                    runs.append((a, b))
+        return out
+
+    def has_table(self, name: str) -> bool:
+        if self._tables is None:
+            self._tables = {r[0] for r in self.con.execute(
+                "SELECT name FROM sqlite_master WHERE type='table'")}
+        return name in self._tables
+
+    @property
+    def keep(self) -> str:
+        """``"summary"`` or ``"rows"``: what the campaign's definition keeps (rows before
+        schema version 5)."""
+        if not self.has_table("accumulators"):
+            return "rows"
+        definition = json.loads(self.meta().get("campaign_definition") or "{}")
+        return str(definition.get("keep", "rows"))
+
+    def add_summary(self, point: int, policy: str, start: int, stop: int, engine: str,
+                    summary: JobSummary, orders: Iterable[Any] = (),
+                    pairs: Iterable[tuple[str, str, int, int, Quantity]] = (),
+                    pending: tuple[np.ndarray, float] | None = None,
+                    released: Iterable[tuple[str, int]] = ()) -> None:
+        """Store one chunk's accumulators in one transaction.
+
+        With them: the chunk's orders (a randomized policy), the paired
+        differences folded by its arrival (``(a, b, start, stop, quantity)``),
+        its scores when they wait for another policy (``pending``: scores
+        and shift) and the waiting chunks it released (``(policy, start)``).
+        """
+        rows = [(point, policy, o.order, dumps(o.record())) for o in orders]
+        with self._tx():
+            self.con.executemany(
+                'INSERT OR IGNORE INTO orders (point, policy, "order", record) '
+                "VALUES (?, ?, ?, ?)", rows)
+            self.con.execute(
+                "INSERT INTO accumulators (point, policy, start, stop, engine, state) "
+                "VALUES (?, ?, ?, ?, ?, ?)",
+                (point, policy, start, stop, engine, dumps(summary_record(summary))))
+            self.con.executemany(
+                "INSERT INTO pairs (point, policy_a, policy_b, start, stop, state) "
+                "VALUES (?, ?, ?, ?, ?, ?)",
+                [(point, a, b, s0, s1, dumps(quantity_record(q))) for a, b, s0, s1, q in pairs])
+            if pending is not None:
+                y, shift = pending
+                self.con.execute(
+                    "INSERT INTO pending (point, policy, start, stop, shift, dtype, data) "
+                    "VALUES (?, ?, ?, ?, ?, ?, ?)",
+                    (point, policy, start, start + len(y), float(shift), y.dtype.str,
+                     sqlite3.Binary(np.ascontiguousarray(y).tobytes())))
+            self.con.executemany("DELETE FROM pending WHERE point = ? AND policy = ? "
+                                 "AND start = ?", [(point, pol, a) for pol, a in released])
+
+    def release(self, point: int, released: Iterable[tuple[str, int]]) -> None:
+        """Delete waiting scores no pair needs any more (``(policy, start)``)."""
+        with self._tx():
+            self.con.executemany("DELETE FROM pending WHERE point = ? AND policy = ? "
+                                 "AND start = ?", [(point, pol, a) for pol, a in released])
+
+    def summary(self, point: int, policy: str, stop: int | None = None) -> JobSummary:
+        """The accumulators of the stored replications below ``stop``, merged by range."""
+        q = "SELECT state FROM accumulators WHERE point = ? AND policy = ?"
+        args: tuple[Any, ...] = (point, policy)
+        if stop is not None:
+            q += " AND stop <= ?"
+            args = (*args, int(stop))
+        out = JobSummary()
+        if not self.has_table("accumulators"):
+            return out
+        for (state,) in self.con.execute(q + " ORDER BY start", args):
+            out = out.merge(summary_from_record(json.loads(state)))
+        return out
+
+    def pairs(self, point: int, stop: int | None = None
+              ) -> dict[tuple[str, str], Quantity]:
+        """The paired differences ``a - b`` at a point, merged by range (below ``stop``)."""
+        out: dict[tuple[str, str], Quantity] = {}
+        if not self.has_table("pairs"):
+            return out
+        for a, b, s1, state in self.con.execute(
+                "SELECT policy_a, policy_b, stop, state FROM pairs WHERE point = ? "
+                "ORDER BY policy_a, policy_b, start", (point,)):
+            if stop is not None and s1 > stop:
+                continue
+            q = quantity_from_record(json.loads(state))
+            out[(a, b)] = out[(a, b)].merge(q) if (a, b) in out else q
+        return out
+
+    def pair_progress(self, point: int) -> dict[tuple[str, str], int]:
+        """Per pair of policies at a point, the end of its folded replications."""
+        return {(a, b): int(s) for a, b, s in self.con.execute(
+            "SELECT policy_a, policy_b, MAX(stop) FROM pairs WHERE point = ? "
+            "GROUP BY policy_a, policy_b", (point,))}
+
+    def pending(self, point: int) -> list[tuple[str, int, float, np.ndarray]]:
+        """The waiting scores at a point: ``(policy, start, shift, scores)``."""
+        return [(pol, int(a), float(sh), np.frombuffer(bytes(d), dtype=np.dtype(dt)))
+                for pol, a, sh, dt, d in self.con.execute(
+                    "SELECT policy, start, shift, dtype, data FROM pending WHERE point = ? "
+                    "ORDER BY policy, start", (point,))]
+
+    def compact(self, point: int, policies: Iterable[str], stop: int) -> None:
+        """Merge the accumulators of finished (point, policy) pairs into one
+        ``0..stop-1`` row each, and their paired differences into one row per pair
+        (the same merge, in the same order, as :meth:`summary` and :meth:`pairs`)."""
+        pols = list(policies)
+        merged = {p: self.summary(point, p, stop) for p in pols}
+        pairs = {k: q for k, q in self.pairs(point).items() if k[0] in pols or k[1] in pols}
+        spans = {k: self.con.execute(
+            "SELECT MIN(start), MAX(stop) FROM pairs WHERE point = ? AND policy_a = ? "
+            "AND policy_b = ?", (point, *k)).fetchone() for k in pairs}
+        engines = {p: self.con.execute(
+            "SELECT engine FROM accumulators WHERE point = ? AND policy = ? LIMIT 1",
+            (point, p)).fetchone() for p in pols}
+        with self._tx():
+            for p, s in merged.items():
+                if s.n != stop:
+                    continue
+                self.con.execute("DELETE FROM accumulators WHERE point = ? AND policy = ? "
+                                 "AND stop <= ?", (point, p, stop))
+                self.con.execute(
+                    "INSERT INTO accumulators (point, policy, start, stop, engine, state) "
+                    "VALUES (?, ?, 0, ?, ?, ?)",
+                    (point, p, stop, (engines[p] or [None])[0], dumps(summary_record(s))))
+                self.con.execute("DELETE FROM pending WHERE point = ? AND policy = ?",
+                                 (point, p))
+            for (a, b), q in pairs.items():
+                lo, hi = spans[(a, b)]
+                if lo != 0 or hi - lo != q.n:
+                    continue
+                self.con.execute("DELETE FROM pairs WHERE point = ? AND policy_a = ? AND "
+                                 "policy_b = ?", (point, a, b))
+                self.con.execute(
+                    "INSERT INTO pairs (point, policy_a, policy_b, start, stop, state) "
+                    "VALUES (?, ?, ?, 0, ?, ?)", (point, a, b, hi, dumps(quantity_record(q))))
