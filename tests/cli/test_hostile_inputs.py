@@ -294,7 +294,8 @@ CASES: list[Case] = [
          ("--replications 1000000000", "simulating 1000000000 replications", "above the limit")),
     Case("campaign-count-1e9", ("campaign", "run", "quick_campaign", "--store",
                                 "{tmp}/big.sqlite", "--jobs", "1", "--quiet",
-                                "--set", "replications.count=1000000000"),
+                                "--set", "replications.count=1000000000",
+                                "--set", "replications.keep=rows"),  # a summary store is constant
          ("replications.count = 1000000000", "above the limit")),
     Case("campaign-count-1e30", ("campaign", "show", "quick_campaign",
                                  "--set", "replications.count=" + "1" + "0" * 30),
