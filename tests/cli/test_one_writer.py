@@ -25,7 +25,7 @@ N = 40000
 ARGS = ["campaign", "run", "quick_campaign", "--jobs", "1", "--quiet",
         "--set", 'policies=["greedy"]', "--set", "grid.sensing.p_th=[0.9]",
         "--set", "overrides.timing.horizon_slots=2000",
-        "--set", f"replications.count={N}"]
+        "--set", f"replications.count={N}", "--set", "replications.keep=rows"]  # rows deleted
 TRIALS = 10
 
 

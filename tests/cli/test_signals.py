@@ -27,10 +27,12 @@ from aoi_des.experiments.store import open_store
 
 N = 200_000
 OVERRIDES = {"policies": ["greedy"], "grid.sensing.p_th": [0.9],
-             "overrides.timing.horizon_slots": 2000, "replications.count": N}
+             "overrides.timing.horizon_slots": 2000, "replications.count": N,
+             "replications.keep": "rows"}  # the rows are counted and compared
 ARGS = ["campaign", "run", "quick_campaign", "--jobs", "2", "--quiet", "--force",
         "--set", 'policies=["greedy"]', "--set", "grid.sensing.p_th=[0.9]",
-        "--set", "overrides.timing.horizon_slots=2000", "--set", f"replications.count={N}"]
+        "--set", "overrides.timing.horizon_slots=2000", "--set", f"replications.count={N}",
+        "--set", "replications.keep=rows"]
 
 
 def stored(store: Path) -> int:
