@@ -44,11 +44,14 @@ PAPER = str(SCENARIOS / "paper.toml")
 #: The line of task A's name in paper.toml (where a test puts a Latin-1 byte).
 TASK_A_LINE = (SCENARIOS / "paper.toml").read_bytes().split(b'name = "A"')[0].count(b"\n") + 1
 SIM = ("simulate", "--policy", "greedy", "--jobs", "1")
-#: A one-point, one-policy campaign of 50 replications: a run takes about a second.
+#: A one-point, one-policy campaign of 50 replications: a run takes about a second. Its
+#: store keeps the rows, which the export cases export.
 TINY = {"policies": ["greedy"], "grid.sensing.p_th": [0.9],
-        "overrides.timing.horizon_slots": 2000, "replications.count": 50}
+        "overrides.timing.horizon_slots": 2000, "replications.count": 50,
+        "replications.keep": "rows"}
 TINY_SET = ("--set", 'policies=["greedy"]', "--set", "grid.sensing.p_th=[0.9]",
-            "--set", "overrides.timing.horizon_slots=2000", "--set", "replications.count=50")
+            "--set", "overrides.timing.horizon_slots=2000", "--set", "replications.count=50",
+            "--set", "replications.keep=rows")
 #: Wall-time limit of an in-process case [s], and the timeout of a subprocess case.
 LIMIT_S = 30.0
 
