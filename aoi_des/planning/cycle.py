@@ -36,7 +36,7 @@ in :mod:`aoi_des.planning.cycle_paper`),
 :func:`optimize_cycle` runs the chosen one and :func:`build_cycle` turns its
 design into a :class:`~aoi_des.planning.schedule.Cycle` with the trajectory.
 The objective and the figures of a design are in :mod:`aoi_des.planning.cycle_design`.
-Each takes an optional ``cache`` (:class:`~aoi_des.planning.transmission.TransmissionCache`)
+Each takes an optional ``cache`` (:class:`~aoi_des.planning.transmission_cache.TransmissionCache`)
 for the transmission flights it asks for (a fresh one when not given).
 
 Where the paper's method and the brute force differ: the equation assumes
@@ -77,11 +77,8 @@ from aoi_des.model.sensing import (
 from aoi_des.planning.cycle_design import CycleDesign, SensingFlight, average_gain, envelope
 from aoi_des.planning.cycle_paper import optimize_cycle_paper
 from aoi_des.planning.schedule import Cycle
-from aoi_des.planning.transmission import (
-    TransmissionCache,
-    TransmissionProfile,
-    transmission_profile,
-)
+from aoi_des.planning.transmission import TransmissionProfile, transmission_profile
+from aoi_des.planning.transmission_cache import TransmissionCache
 
 if TYPE_CHECKING:
     from aoi_des.config.scenario import Scenario

@@ -26,7 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 from aoi_des.model import geometry as geo
 from aoi_des.model.arrays import FloatArray
 from aoi_des.model.sensing import attempts_needed, update_success_probability
-from aoi_des.planning.transmission import TransmissionCache
+from aoi_des.planning.transmission_cache import TransmissionCache
 
 if TYPE_CHECKING:
     from aoi_des.config.scenario import Scenario

@@ -29,7 +29,7 @@ from aoi_des.model.sensing import (
     update_success_probability,
 )
 from aoi_des.planning.cycle_design import CycleDesign, SensingFlight, average_gain
-from aoi_des.planning.transmission import TransmissionCache
+from aoi_des.planning.transmission_cache import TransmissionCache
 
 if TYPE_CHECKING:
     from aoi_des.config.scenario import Scenario

@@ -73,7 +73,7 @@ from aoi_des.config.scenario import Scenario
 from aoi_des.planning.cycle import check_cycle_method, optimize_cycle
 from aoi_des.planning.dp import DpModel
 from aoi_des.planning.schedule import Cycle
-from aoi_des.planning.transmission import TransmissionCache
+from aoi_des.planning.transmission_cache import TransmissionCache
 
 __all__ = ["END_BUCKET_SLOTS", "EXACT_KEPT", "CycleDesigns", "build_designs", "design_task",
            "exact_cycle"]

@@ -50,7 +50,7 @@ from aoi_des.config.sections import DP_MODELS
 from aoi_des.errors import ArgumentError, choice_error
 from aoi_des.planning.cycle import optimize_cycle_figures
 from aoi_des.planning.dp_fill import DpTables, fill_blocked, fill_slotwise
-from aoi_des.planning.transmission import TransmissionCache
+from aoi_des.planning.transmission_cache import TransmissionCache
 
 
 @dataclass(frozen=True)

@@ -28,7 +28,7 @@ cost of its independence assumption. :func:`exhaustive_search` finds the
 best order of small instances, against which the policies are tested.
 
 Every function takes an optional
-:class:`~aoi_des.planning.transmission.TransmissionCache` (``cache``): the
+:class:`~aoi_des.planning.transmission_cache.TransmissionCache` (``cache``): the
 transmission flights of one scenario, shared by all the cycles it plans.
 
 References
@@ -63,7 +63,7 @@ from aoi_des.planning.dp import check_dp_model, dp_model, dp_schedule
 from aoi_des.planning.expected import expected_total_aoi
 from aoi_des.planning.randomized import RANDOMIZED, OrderCache, order_generator, sample_order
 from aoi_des.planning.schedule import Cycle, Plan
-from aoi_des.planning.transmission import TransmissionCache
+from aoi_des.planning.transmission_cache import TransmissionCache
 
 POLICIES = ("dp", "greedy", *RANDOMIZED)
 """Scheduling policies of :func:`plan` (besides ``"sequence"``, a given order)."""
@@ -340,7 +340,7 @@ def plan_many(
 
     The plans are those of :func:`plan` called one by one with the same
     arguments (the same cycles, element by element); they are cheaper
-    because they share one :class:`~aoi_des.planning.transmission.TransmissionCache`
+    because they share one :class:`~aoi_des.planning.transmission_cache.TransmissionCache`
     -- the transmission flights, the flight times of eq. (17) and the
     one-cycle designs, which are functions of their arguments -- and, per
     randomized policy, one :class:`~aoi_des.planning.randomized.OrderCache`

@@ -53,7 +53,7 @@ import numpy as np
 from aoi_des.config.scenario import Scenario
 from aoi_des.errors import ArgumentError
 from aoi_des.planning.schedule import Cycle
-from aoi_des.planning.transmission import TransmissionCache
+from aoi_des.planning.transmission_cache import TransmissionCache
 
 __all__ = ["ORDER_STREAM", "RANDOMIZED", "OrderCache", "order_generator", "sample_order"]
 

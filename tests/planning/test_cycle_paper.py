@@ -20,7 +20,7 @@ from aoi_des.model.sensing import optimal_flight_time
 from aoi_des.planning import cycle as cy
 from aoi_des.planning import cycle_paper as cp
 from aoi_des.planning.cycle_design import SensingFlight
-from aoi_des.planning.transmission import TransmissionCache
+from aoi_des.planning.transmission_cache import TransmissionCache
 
 instances = st.tuples(
     st.floats(20.0, 500.0), st.floats(0.0, 2 * np.pi),  # target: radius [m], angle [rad]

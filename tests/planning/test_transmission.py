@@ -27,11 +27,8 @@ from aoi_des.config import link
 from aoi_des.errors import ArgumentError
 from aoi_des.planning import cycle as cy
 from aoi_des.planning import transmission as tr
-from aoi_des.planning.transmission import (
-    TransmissionCache,
-    transmission_profile,
-    transmission_profile_scalar,
-)
+from aoi_des.planning.transmission import transmission_profile, transmission_profile_scalar
+from aoi_des.planning.transmission_cache import TransmissionCache
 
 
 @pytest.fixture(scope="module", params=["paper", "uma_av"])

@@ -1,0 +1,238 @@
+"""Memory of the planner's transmission flights and designs for one scenario.
+
+:class:`TransmissionCache` answers repeated requests for the transmission
+flight (:mod:`aoi_des.planning.transmission`) from the same start point --
+cycles of a task usually end their sensing above the target -- and
+remembers the planner's results that are functions of their exact
+arguments (eq. (17)'s flight times, the one-cycle designs). What it holds
+never changes an answer, only its cost.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from collections.abc import Callable, Hashable
+from typing import TYPE_CHECKING, Any, TypeVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from aoi_des.config.link import best_snr_in_envelope, slot_bits_scalar
+from aoi_des.errors import ArgumentError
+from aoi_des.model.arrays import FloatArray
+from aoi_des.model.sensing import optimal_flight_time
+from aoi_des.planning.transmission import (
+    BOUND_MARGIN_DB,
+    TransmissionProfile,
+    transmission_profile_scalar,
+)
+
+if TYPE_CHECKING:
+    from aoi_des.config.scenario import Scenario
+
+_T = TypeVar("_T")
+
+
+class TransmissionCache:
+    """Transmission flights of one scenario, by start point (bounded, least recently used).
+
+    Cycles of a task usually end their sensing flight at the same point
+    (above the target at ``h_min``), so the same transmission flight is asked
+    for again and again by the greedy policy, the DP and the paper's
+    iterations. :meth:`profile` answers a request from a stored flight when
+    that flight covers it (:meth:`TransmissionProfile.covers`), and
+    otherwise computes it with :func:`transmission_profile_scalar` (going on
+    from the end of a stored shorter flight from the same point) and stores
+    it in place of the shorter one.
+
+    The flight is deterministic, so what the cache holds never changes an
+    answer, only its cost: a covered request gets the prefix of the longer
+    flight, which is the flight it would have computed.
+
+    It also remembers results of the planner that are functions of their
+    exact arguments (:meth:`remember`): the one-cycle optimizers' designs
+    by (method, task, start position, start slot, previous generation), so
+    that the policies and orders of one scenario that ask for the same cycle
+    (greedy's candidates, the first cycles of the random orders, the DP's
+    model and first cycle) optimize it once.
+
+    Parameters
+    ----------
+    max_entries : int
+        Bound on the stored flights (>= 1). When a new start point would
+        exceed it, the least recently used flight is dropped. A flight of
+        L slots holds about 56 L bytes; the paper scenario's flights are a
+        few hundred slots, so the default bound holds some tens of MB at
+        most.
+
+    Notes
+    -----
+    A cache serves one scenario: the first call binds it, and a call with
+    another (unequal) scenario raises :class:`~aoi_des.errors.ArgumentError`
+    (field ``cache``). :func:`aoi_des.planning.policies.plan` makes a fresh
+    cache per call unless one is given, so callers that plan one scenario
+    with several policies can share one.
+    """
+
+    def __init__(self, max_entries: int = 4096) -> None:
+        if isinstance(max_entries, bool) or not isinstance(max_entries, int) or max_entries < 1:
+            raise ArgumentError("max_entries", max_entries, "must be an integer >= 1")
+        self.max_entries = max_entries
+        self.hits = 0
+        self.misses = 0
+        self._scenario: Scenario | None = None
+        self._profiles: OrderedDict[tuple[float, float, float], TransmissionProfile] = \
+            OrderedDict()
+        self._best: tuple[float, FloatArray] | None = None
+        self._bits_bound: float | None = None
+        self._undelivered = False
+        self._flight_times: OrderedDict[float, tuple[FloatArray, NDArray[np.bool_]]] = \
+            OrderedDict()
+        self._memo: OrderedDict[Hashable, Any] = OrderedDict()
+
+    def __len__(self) -> int:
+        return len(self._profiles)
+
+    def __repr__(self) -> str:
+        return (f"TransmissionCache({len(self)}/{self.max_entries} flights, "
+                f"{self.hits} hits, {self.misses} misses)")
+
+    def clear(self) -> None:
+        """Drop every stored flight (and the scenario binding)."""
+        self._profiles.clear()
+        self._scenario = None
+        self._best = None
+        self._bits_bound = None
+        self._undelivered = False
+        self._flight_times.clear()
+        self._memo.clear()
+
+    def remember(self, scenario: Scenario, key: Hashable, compute: Callable[[], _T]) -> _T:
+        """``compute()``, or what it returned for an equal ``key`` before (least recently used).
+
+        For results that are a function of the scenario and ``key`` alone
+        (the caller puts every argument in the key, floats and positions
+        exactly, e.g. as bytes): a remembered one is the one that would be
+        computed. At most ``max_entries`` results are kept.
+        """
+        self._bind(scenario)
+        if key in self._memo:
+            self._memo.move_to_end(key)
+            return self._memo[key]
+        value = compute()
+        self._memo[key] = value
+        while len(self._memo) > self.max_entries:
+            self._memo.popitem(last=False)
+        return value
+
+    def flight_times(self, scenario: Scenario, distance_m: float, sensing_slots: FloatArray
+                     ) -> FloatArray:
+        """:func:`~aoi_des.model.sensing.optimal_flight_time` [slots], remembered by distance.
+
+        ``sensing_slots`` are whole numbers of slots (``>= 0``); the flight
+        time of eq. (17) depends on the sensing time, the initial distance
+        ``distance_m`` [m] and the scenario's ``xi`` and step, element by
+        element, so the sensing times already solved for this distance are
+        looked up and only the others solved. The cycles of the randomized
+        policies' orders start again and again from the same points (where
+        the same transmission flights end): most of their rows are known.
+        At most ``max_entries`` distances are kept (least recently used).
+        """
+        self._bind(scenario)
+        Ts = np.asarray(sensing_slots, dtype=float)
+        idx = Ts.astype(np.int64)
+        key = float(distance_m)
+        known = self._flight_times.get(key)
+        size = int(idx.max()) + 1 if idx.size else 0
+        if known is None or known[0].shape[0] < size:
+            x = np.zeros(max(size, 2 * known[0].shape[0] if known is not None else size))
+            done = np.zeros(x.shape[0], dtype=bool)
+            if known is not None:
+                x[: known[0].shape[0]], done[: known[1].shape[0]] = known
+            known = (x, done)
+        self._flight_times[key] = known
+        self._flight_times.move_to_end(key)
+        while len(self._flight_times) > self.max_entries:
+            self._flight_times.popitem(last=False)
+        x, done = known
+        todo = ~done[idx]
+        if todo.any():
+            rows = np.unique(idx[todo])
+            x[rows] = optimal_flight_time(rows.astype(float), key, scenario.sensing.xi_per_m,
+                                          scenario.step_m)
+            done[rows] = True
+        return x[idx]
+
+    def best_snr(self, scenario: Scenario) -> tuple[float, FloatArray]:
+        """:func:`~aoi_des.config.link.best_snr_in_envelope` of the scenario, computed once."""
+        self._bind(scenario)
+        if self._best is None:
+            self._best = best_snr_in_envelope(scenario)
+        return self._best
+
+    def cannot_deliver(self, scenario: Scenario, need_bits: float, max_slots: int) -> bool:
+        """Whether no transmission flight can carry ``need_bits`` [bit] within ``max_slots``.
+
+        A test without flying: a slot carries at most the bits of the best
+        mean SNR of the flight envelope plus :data:`BOUND_MARGIN_DB` (the
+        SNR grows along a flight, which stays in the envelope), so a need
+        above ``max_slots`` such slots is out of reach; a flight would
+        return the same verdict. The bound is armed once the best SNR is
+        known (:meth:`best_snr`) or a flight has come back undelivered (the
+        case it is for: the last cycles of a horizon), and False before.
+        """
+        self._bind(scenario)
+        bound = self._slot_bits_bound(scenario)
+        if bound is None:
+            return False
+        return bool(need_bits * (1 - 1e-12) > max_slots * bound * (1 + 1e-9))
+
+    def _slot_bits_bound(self, scenario: Scenario) -> float | None:
+        """The bound [bit per slot] of :meth:`cannot_deliver`, or None before it is armed."""
+        if self._bits_bound is None:
+            if self._best is None and not self._undelivered:
+                return None
+            self._bits_bound = slot_bits_scalar(
+                scenario, self.best_snr(scenario)[0] + BOUND_MARGIN_DB)
+        return self._bits_bound
+
+    def _bind(self, scenario: Scenario) -> None:
+        if self._scenario is None:
+            self._scenario = scenario
+        elif scenario is not self._scenario and scenario != self._scenario:
+            raise ArgumentError("cache", self, f"serves scenario {self._scenario.name!r}, not "
+                                f"{scenario.name!r}; use one cache per scenario")
+
+    def profile(self, scenario: Scenario, start_m: FloatArray, need_bits: float,
+                max_slots: int, *, give_up: bool = False) -> TransmissionProfile:
+        """The transmission flight from ``start_m`` [m] for ``need_bits`` [bit], ``max_slots``.
+
+        Same arguments and result as :func:`transmission_profile_scalar`
+        (the result may be longer than asked: a stored flight that covers
+        the request). With ``give_up``, once the bound of
+        :meth:`cannot_deliver` is armed, a flight that cannot deliver by
+        ``max_slots`` may stop before (``give_up_bits``): the result then
+        does not :meth:`~TransmissionProfile.covers` the request, which is
+        how the caller tells that the data are not sent in time.
+        """
+        self._bind(scenario)
+        key = (float(start_m[0]), float(start_m[1]), float(start_m[2]))
+        prof = self._profiles.get(key)
+        if prof is not None and prof.covers(need_bits, max_slots):
+            self.hits += 1
+            self._profiles.move_to_end(key)
+            return prof
+        self.misses += 1
+        bound = self._slot_bits_bound(scenario) if give_up else None
+        prof = transmission_profile_scalar(scenario, np.asarray(start_m, dtype=float), need_bits,
+                                           max_slots, resume=prof, give_up_bits=bound)
+        self._undelivered = self._undelivered or bool(prof.cum_bits[-1, 0] < need_bits
+                                                     and not prof.converged[0])
+        self._profiles[key] = prof
+        self._profiles.move_to_end(key)
+        while len(self._profiles) > self.max_entries:
+            self._profiles.popitem(last=False)
+        return prof
+
+
+__all__ = ["TransmissionCache"]
