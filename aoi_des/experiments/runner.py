@@ -173,15 +173,13 @@ def _want_progress(progress: bool | None) -> bool:
 
 
 class _Progress:
-    """A tqdm bar on stderr (a no-op when disabled or without tqdm)."""
+    """A tqdm bar on stderr (a no-op when disabled)."""
 
     def __init__(self, enabled: bool, desc: str, total: int, unit: str = "rep") -> None:
         self.bar = None
         if enabled:
-            try:
-                from tqdm.auto import tqdm
-            except ImportError:  # pragma: no cover - tqdm is optional
-                return
+            from tqdm.auto import tqdm  # a core dependency, imported when a bar is drawn
+
             self.bar = tqdm(total=total, desc=desc, unit=unit, dynamic_ncols=True,
                             leave=True, file=sys.stderr)
 
