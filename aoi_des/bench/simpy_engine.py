@@ -274,7 +274,7 @@ def simpy_overhead(plan: Plan, s: Sizes) -> dict[str, Any]:
              events_per_replication=per_rep, replications=s.engine_replications),
         side("bare timeouts", "us/event", b, 1e6, events=n_events,
              events_counted=bare_cnt[0]),
-        ratios(a, b), 3.0, "<=", "x",
+        ratios(a, b), 2.0, "<=", "x",  # issue 13 (was 3)
         notes=(f"engine events counted by wrapping simpy.Environment.step during one untimed "
                f"replication: {per_rep} per replication (every replication of the mean link "
                "has the plan's timeline); the bare loop processes the same number of events "
