@@ -19,12 +19,14 @@ import pytest
 
 from aoi_des import campaign_status
 
-#: 40000 replications of a one-point campaign: about two seconds of work,
-#: longer than the spread of the two processes' start-up.
-N = 40000
+#: 10000 SimPy replications of a one-point campaign: about two seconds of work,
+#: longer than the spread of the two processes' start-up (the vectorized
+#: engine would take milliseconds, and a resumed store plans nothing, so the
+#: first process could finish before the second claims the store).
+N = 10000
 ARGS = ["campaign", "run", "quick_campaign", "--jobs", "1", "--quiet",
         "--set", 'policies=["greedy"]', "--set", "grid.sensing.p_th=[0.9]",
-        "--set", "overrides.timing.horizon_slots=2000",
+        "--set", "overrides.timing.horizon_slots=2000", "--set", "engine=des",
         "--set", f"replications.count={N}", "--set", "replications.keep=rows"]  # rows deleted
 TRIALS = 10
 
