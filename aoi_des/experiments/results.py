@@ -140,6 +140,17 @@ def pool_expectation(orders: Sequence[OrderInfo]) -> Expectation:
                        mean(by["approx_task"]), k, se(by["exact"]), se(by["approx"]), by)
 
 
+def _estimator_of(estimator: SampleEstimator, pooled: bool,
+                  task_baselines: tuple[float, ...] | None, task: int | None
+                  ) -> SampleEstimator:
+    """The estimator of the total (``task`` None) or of one task's total: a plan's
+    carries that task's all-success baseline; a pool's baselines are per order."""
+    if task is None or pooled:
+        return estimator
+    return estimator.with_baseline(None if task_baselines is None
+                                   else float(task_baselines[task]))
+
+
 @dataclass(frozen=True)
 class PolicyDraws:
     """One policy's replications ``0..n-1`` at one point, as the tables need them.
@@ -179,10 +190,7 @@ class PolicyDraws:
         return pool_draws(x, self.log_weight, self.per_order, self.orders, task)
 
     def estimator_of(self, task: int | None) -> SampleEstimator:
-        if task is None or self.pooled:
-            return self.estimator
-        return self.estimator.with_baseline(None if self.task_baselines is None
-                                            else float(self.task_baselines[task]))
+        return _estimator_of(self.estimator, self.pooled, self.task_baselines, task)
 
     def estimate(self, task: int | None = None) -> Estimate:
         """The estimate of the mean total (or task total) AoI [slots]."""
@@ -256,10 +264,7 @@ class PolicySummary:
         return self.summary.total if task is None else self.summary.tasks[task]
 
     def estimator_of(self, task: int | None) -> SampleEstimator:
-        if task is None or self.pooled:
-            return self.estimator
-        return self.estimator.with_baseline(None if self.task_baselines is None
-                                            else float(self.task_baselines[task]))
+        return _estimator_of(self.estimator, self.pooled, self.task_baselines, task)
 
     def estimate(self, task: int | None = None) -> Estimate:
         """The estimate of the mean total (or task total) AoI [slots]."""
