@@ -19,18 +19,14 @@ Kinds:
 from __future__ import annotations
 
 import json
-import os
-import signal
 import sqlite3
-import subprocess
-import sys
-import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 import pytest
+from test_store import kill_9_after  # tests/experiments/ is on sys.path
 
 from aoi_des.errors import CampaignError, StoreError
 from aoi_des.experiments import store as store_module
@@ -249,33 +245,9 @@ def test_a_run_stopped_after_any_chunk_resumes_to_the_same_accumulators(
 
 def test_kill_9_then_resume_equals_an_uninterrupted_run(tmp_path: Path) -> None:
     store = tmp_path / "killed.sqlite"
-    sets = ["--set", "link=los-nlos", "--set", "replications.count=600"]
-    cmd = [sys.executable, "-m", "aoi_des", "campaign", "run", "quick_campaign",
-           "--store", str(store), "--jobs", "2", "--quiet", *sets]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            start_new_session=True)
     total = 4 * 600
-    try:
-        deadline, n = time.monotonic() + 90, 0
-        while time.monotonic() < deadline:
-            if store.exists():
-                try:
-                    con = sqlite3.connect(f"file:{store}?mode=ro", uri=True, timeout=5)
-                    n = con.execute("SELECT COALESCE(SUM(stop - start), 0) FROM "
-                                    "accumulators").fetchone()[0]
-                    con.close()
-                except sqlite3.OperationalError:
-                    n = 0  # schema not created yet
-            if n >= 300:
-                break
-            assert proc.poll() is None, proc.stderr.read().decode() if proc.stderr else ""
-            time.sleep(0.05)
-        assert proc.poll() is None, "the campaign finished before it could be killed"
-        os.killpg(proc.pid, signal.SIGKILL)  # the CLI and its loky workers
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=30)
+    kill_9_after(store, ["--set", "link=los-nlos", "--set", "replications.count=600"],
+                 "SELECT COALESCE(SUM(stop - start), 0) FROM accumulators")
     with open_store(store) as st:
         killed = st.count()
     assert 300 <= killed < total

@@ -364,13 +364,13 @@ KILL_SET = ["--set", "link=los-nlos", "--set", "replications.count=600", "--set"
             "replications.keep=rows"]
 
 
-def test_kill_9_then_resume_equals_an_uninterrupted_run(tmp_path: Path) -> None:
-    store = tmp_path / "killed.sqlite"
+def kill_9_after(store: Path, sets: list[str], stored_sql: str, at_least: int = 300) -> None:
+    """Run quick_campaign into ``store`` with ``sets`` and SIGKILL it (the CLI and its
+    loky workers) once ``stored_sql`` counts at least ``at_least`` stored replications."""
     cmd = [sys.executable, "-m", "aoi_des", "campaign", "run", "quick_campaign",
-           "--store", str(store), "--jobs", "2", "--quiet", *KILL_SET]
+           "--store", str(store), "--jobs", "2", "--quiet", *sets]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             start_new_session=True)
-    total = 4 * 600
     try:
         deadline = time.monotonic() + 90
         n = 0
@@ -378,11 +378,11 @@ def test_kill_9_then_resume_equals_an_uninterrupted_run(tmp_path: Path) -> None:
             if store.exists():
                 try:
                     con = sqlite3.connect(f"file:{store}?mode=ro", uri=True, timeout=5)
-                    n = con.execute("SELECT COUNT(*) FROM replications").fetchone()[0]
+                    n = con.execute(stored_sql).fetchone()[0]
                     con.close()
                 except sqlite3.OperationalError:
                     n = 0  # schema not created yet
-            if n >= 300:
+            if n >= at_least:
                 break
             assert proc.poll() is None, proc.stderr.read().decode() if proc.stderr else ""
             time.sleep(0.05)
@@ -394,6 +394,11 @@ def test_kill_9_then_resume_equals_an_uninterrupted_run(tmp_path: Path) -> None:
         proc.wait(timeout=30)
     assert proc.returncode == -signal.SIGKILL
 
+
+def test_kill_9_then_resume_equals_an_uninterrupted_run(tmp_path: Path) -> None:
+    store = tmp_path / "killed.sqlite"
+    total = 4 * 600
+    kill_9_after(store, KILL_SET, "SELECT COUNT(*) FROM replications")
     with open_store(store) as st:
         killed = st.count()
         assert st.runs()[-1]["status"] == "running"  # never closed
