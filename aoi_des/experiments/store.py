@@ -289,7 +289,7 @@ class CampaignStore(RowTables, SummaryTables):
 
     def payloads(self, point: int, policy: str) -> dict[int, bytes]:
         """The stored payloads of a (point, policy), by order (``-1``: a plan)."""
-        if self.meta().get("schema_version") == "3":  # before the table
+        if not self.has_table("payloads"):  # a schema-3 store (read only)
             return {}
         rows = self.con.execute(
             'SELECT "order", data FROM payloads WHERE point = ? AND policy = ? ORDER BY "order"',
