@@ -23,7 +23,7 @@ import json
 import sqlite3
 import sys
 import time
-from collections.abc import Hashable, Sequence
+from collections.abc import Hashable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -48,6 +48,7 @@ from aoi_des.planning.expected import expected_total_aoi
 from aoi_des.planning.policies import plan, plan_many
 from aoi_des.planning.randomized import RANDOMIZED
 from aoi_des.planning.schedule import Plan
+from aoi_des.planning.transmission_cache import TransmissionCache, sharing_key
 
 __all__ = ["RunRecord", "plan_summary", "run_campaign"]
 
@@ -78,10 +79,14 @@ PointPlans = list[tuple[str, Work | None, dict[str, Any] | None, str | None]]
 """Per policy of a point: (policy, payload or pool, stored summary, error)."""
 
 
-def _plan_point(point: int, scenario: Scenario, policies: Sequence[str], seed: int,
-                engine: str, link: str, per_order: int, n_orders: int
-                ) -> tuple[int, PointPlans]:
-    """Plan every policy of one point on a worker: what its chunks will run.
+def _plan_points(group: Sequence[tuple[int, Scenario, Sequence[str]]], seed: int, engine: str,
+                 link: str, per_order: int, n_orders: int) -> list[tuple[int, PointPlans]]:
+    """Plan every policy of some points on a worker: what their chunks will run.
+
+    The points of a group differ at most in their horizon (:func:`_planning_groups`),
+    so they share one :class:`~aoi_des.planning.transmission_cache.TransmissionCache`:
+    the flights, flight times and sensing geometry of one horizon serve the
+    others (the plans are those of a fresh cache per point).
 
     A deterministic policy gives its payload (:func:`~aoi_des.engines.chunk.payload`),
     a randomized one its pool with orders ``0..n_orders-1`` planned (they share
@@ -89,11 +94,20 @@ def _plan_point(point: int, scenario: Scenario, policies: Sequence[str], seed: i
     The summaries hold the expectations (for a pool: of order 0, as a plan
     of the policy) the store keeps in the ``plans`` table.
     """
+    cache = TransmissionCache()
+    return [_plan_point(point, scenario, policies, seed, engine, link, per_order, n_orders,
+                        cache) for point, scenario, policies in group]
+
+
+def _plan_point(point: int, scenario: Scenario, policies: Sequence[str], seed: int,
+                engine: str, link: str, per_order: int, n_orders: int,
+                cache: TransmissionCache | None = None) -> tuple[int, PointPlans]:
+    """Plan every policy of one point (:func:`_plan_points`)."""
     out: PointPlans = []
     open_loop = [p for p in policies if p not in CLOSED_LOOP]
     shared: dict[str, list[Plan]] = {}
     try:  # one call: the policies and orders share their caches (plan_many)
-        shared = plan_many(scenario, open_loop, seed,
+        shared = plan_many(scenario, open_loop, seed, cache=cache,
                            orders={p: max(1, n_orders) for p in open_loop if p in RANDOMIZED})
     except Exception:  # each policy is planned alone below, recording its own error
         pass
@@ -104,6 +118,22 @@ def _plan_point(point: int, scenario: Scenario, policies: Sequence[str], seed: i
         except Exception as e:  # one bad point never stops the others
             out.append((policy, None, None, error_text(e)))
     return point, out
+
+
+def _planning_groups(todo: Mapping[int, list[str]], scenarios: Mapping[int, Scenario],
+                     workers: int) -> list[list[tuple[int, Scenario, list[str]]]]:
+    """The planning tasks: points whose scenarios differ at most in the horizon, together.
+
+    Such points share their planning caches (:func:`_plan_points`), which
+    saves about a tenth of the atlas's planning. A group is cut into pieces
+    of at most ``ceil(points / (4 workers))`` points, so that a campaign along
+    T alone (one scenario at several horizons) still keeps every worker busy.
+    """
+    cap = max(1, -(-len(todo) // (4 * max(1, workers))))
+    groups: dict[Any, list[tuple[int, Scenario, list[str]]]] = {}
+    for i, pols in todo.items():
+        groups.setdefault(sharing_key(scenarios[i]), []).append((i, scenarios[i], pols))
+    return [g[j:j + cap] for g in groups.values() for j in range(0, len(g), cap)]
 
 
 def _plan_policy(scenario: Scenario, policy: str, seed: int, engine: str, link: str,
@@ -443,9 +473,9 @@ def _plan_all(campaign: Campaign, store: CampaignStore, be: Backend,
     bar = _Progress(show, "planning", len(todo), unit="point")
     n_orders = _orders_to_plan(campaign)
     try:
-        tasks = [(i, scenarios[i], pols, campaign.seed, engine, campaign.link,
-                  campaign.replications_per_order, n_orders) for i, pols in todo.items()]
-        for point, results in be.map(_plan_point, tasks):
+        tasks = [(group, campaign.seed, engine, campaign.link, campaign.replications_per_order,
+                  n_orders) for group in _planning_groups(todo, scenarios, be.workers)]
+        for point, results in (r for rs in be.map(_plan_points, tasks) for r in rs):
             bar.update(1)
             for policy, work, summary, err in results:
                 if err is not None or work is None or summary is None:

@@ -17,21 +17,20 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import cached_property
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from aoi_des.model import geometry as geo
 from aoi_des.model.arrays import FloatArray
-from aoi_des.model.sensing import attempts_needed, update_success_probability
+from aoi_des.model.sensing import attempt_success_probability, attempts_needed
 from aoi_des.planning.transmission_cache import TransmissionCache
 
 if TYPE_CHECKING:
     from aoi_des.config.scenario import Scenario
 
-__all__ = ["CycleDesign", "SensingFlight", "average_gain", "envelope"]
+__all__ = ["CycleDesign", "FlightGeometry", "SensingFlight", "average_gain", "envelope"]
 
 
 @dataclass(frozen=True)
@@ -110,9 +109,60 @@ def average_gain(
     return np.where((d <= horizon) & np.isfinite(D) & (D > 0), val, -np.inf)
 
 
+def _average_gain_scalar(P: float, Ts: float, D: float, start_slot: int,
+                         previous_generation: float, horizon: int) -> float:
+    """:func:`average_gain` of one design, on Python floats (the same arithmetic)."""
+    Ts, D = float(Ts), float(D)
+    d = start_slot + D
+    if not (d <= horizon and math.isfinite(D) and D > 0):
+        return -math.inf
+    return P * ((start_slot + Ts) - previous_generation) * (horizon - d + 1) / D
+
+
 def envelope(sc: Scenario) -> tuple[float, float, FloatArray, float]:
     """``(h_min, h_max, antenna, min separation)``: the limits of every sensing flight."""
     return (sc.uav.min_height_m, sc.uav.max_height_m, sc.bs_position_m, sc.bs.min_separation_m)
+
+
+class FlightGeometry(NamedTuple):
+    """The geometry of the longest useful sensing flight from one start point to one task.
+
+    A function of the scenario's flight envelope, step and sensing model,
+    the task and the start point alone -- not of the start slot, the
+    previous generation or the horizon -- so a
+    :class:`~aoi_des.planning.transmission_cache.TransmissionCache` keeps
+    it for every cycle of the task that starts there (:meth:`SensingFlight.of`).
+    The arrays are read-only: every flight from that point shares them.
+    Index ``k = 0..kmax`` is the number of flight slots.
+    """
+
+    positions_m: FloatArray
+    distance_m: FloatArray
+    kmax: int
+    closest_m: FloatArray
+    attempts: NDArray[np.int64]
+    log_failure: FloatArray
+
+
+def _flight_geometry(scenario: Scenario, task: int, start_m: FloatArray) -> FlightGeometry:
+    """:class:`FlightGeometry` of the flight from ``start_m`` [m] to task ``task``."""
+    target = scenario.task_positions_m[task]
+    step = scenario.step_m
+    xi = scenario.sensing.xi_per_m
+    # geo.max_useful_flight_slots and geo.sensing_flight, on one computation
+    # of the way-points.
+    way = geo.sensing_flight_waypoints(start_m, target, *envelope(scenario))
+    kmax = math.ceil(geo.polyline_length_m(way) / step - 1e-9)
+    pos = geo.positions_along_polyline(way, step * np.arange(kmax + 1))
+    dist = geo.distance_m(pos, target)
+    # ln(1 - p) of update_success_probability, element by element.
+    with np.errstate(divide="ignore", invalid="ignore"):
+        log_failure = np.log1p(-np.minimum(attempt_success_probability(dist, xi), 1.0))
+    out = FlightGeometry(pos, dist, kmax, np.minimum.accumulate(dist),
+                         attempts_needed(dist, xi, scenario.sensing.p_th), log_failure)
+    for a in (out.positions_m, out.distance_m, out.closest_m, out.attempts, out.log_failure):
+        a.flags.writeable = False
+    return out
 
 
 @dataclass(frozen=True)
@@ -121,13 +171,12 @@ class SensingFlight:
 
     ``positions_m[k]`` and ``distance_m[k]`` are the UAV position [m] and its
     distance to the target [m] after ``k`` flight slots, ``k = 0..kmax``
-    (arrival above the target).
+    (arrival above the target); ``geometry`` holds them with the figures
+    below (shared, read-only).
     """
 
     scenario: Scenario
-    positions_m: FloatArray
-    distance_m: FloatArray
-    kmax: int
+    geometry: FlightGeometry
     start_slot: int
     previous_generation: float
     cache: TransmissionCache
@@ -135,30 +184,60 @@ class SensingFlight:
     @classmethod
     def of(cls, scenario: Scenario, task: int, start_m: FloatArray, start_slot: int,
            previous_generation: float, cache: TransmissionCache | None) -> SensingFlight:
-        target = scenario.task_positions_m[task]
-        step = scenario.step_m
-        # geo.max_useful_flight_slots and geo.sensing_flight, on one computation
-        # of the way-points.
-        way = geo.sensing_flight_waypoints(start_m, target, *envelope(scenario))
-        kmax = math.ceil(geo.polyline_length_m(way) / step - 1e-9)
-        pos = geo.positions_along_polyline(way, step * np.arange(kmax + 1))
-        return cls(scenario, pos, geo.distance_m(pos, target), kmax, start_slot,
-                   previous_generation, cache if cache is not None else TransmissionCache())
+        cache = cache if cache is not None else TransmissionCache()
+        x0 = np.asarray(start_m, dtype=float)
+        geometry = cache.remember(scenario, ("sensing flight", int(task), x0.tobytes()),
+                                  lambda: _flight_geometry(scenario, task, x0), any_horizon=True)
+        return cls(scenario, geometry, start_slot, previous_generation, cache)
 
-    @cached_property
+    @property
+    def positions_m(self) -> FloatArray:
+        """UAV position [m] after ``k`` flight slots, shape ``(kmax + 1, 3)``."""
+        return self.geometry.positions_m
+
+    @property
+    def distance_m(self) -> FloatArray:
+        """Distance [m] to the target after ``k`` flight slots, ``k = 0..kmax``."""
+        return self.geometry.distance_m
+
+    @property
+    def kmax(self) -> int:
+        """Flight slots to arrive above the target."""
+        return self.geometry.kmax
+
+    @property
     def closest_m(self) -> FloatArray:
         """Smallest distance [m] to the target in the first ``k`` slots, ``k = 0..kmax``."""
-        return np.minimum.accumulate(self.distance_m)
+        return self.geometry.closest_m
 
-    @cached_property
+    @property
     def attempts(self) -> NDArray[np.int64]:
         """Fewest attempts meeting ``p_th`` after ``k`` flight slots, ``k = 0..kmax``.
 
         :func:`~aoi_des.model.sensing.attempts_needed` of ``distance_m``
         (element by element, so an element is the scalar call's result).
         """
-        sc = self.scenario
-        return attempts_needed(self.distance_m, sc.sensing.xi_per_m, sc.sensing.p_th)
+        return self.geometry.attempts
+
+    def success_probability(self, k: int, w: int) -> float:
+        """``P`` of ``w`` attempts after ``k`` flight slots (eq. (3)) [-].
+
+        :func:`~aoi_des.model.sensing.update_success_probability` at
+        ``distance_m[k]``, with the same arithmetic on the stored ``ln(1 - p)``.
+        """
+        if w <= 0:
+            return 0.0
+        log_q = float(self.geometry.log_failure[k])
+        if log_q == -math.inf:  # p >= 1
+            return 1.0
+        return float(-np.expm1(w * log_q))
+
+    def success_probabilities(self, k: NDArray[np.int64], w: NDArray[np.int64]) -> FloatArray:
+        """:meth:`success_probability` element by element (``k``, ``w`` of one shape)."""
+        log_q = self.geometry.log_failure[k]
+        with np.errstate(invalid="ignore"):
+            out = -np.expm1(np.asarray(w, dtype=float) * log_q)
+        return np.where(w > 0, np.where(log_q == -np.inf, 1.0, out), 0.0)
 
     def evaluate(self, k: int, w: int, iterations: int = 0, at_least: float | None = None
                  ) -> CycleDesign | None:
@@ -176,7 +255,7 @@ class SensingFlight:
         t0 = sc.sensing.attempt_slots
         if self.start_slot + k + w * t0 >= T:
             return None
-        P = float(update_success_probability(self.distance_m[k], sc.sensing.xi_per_m, w))
+        P = self.success_probability(k, w)
         if P < sc.sensing.p_th:
             return None
         need = w * sc.sensing.data_per_attempt_bits
@@ -189,9 +268,9 @@ class SensingFlight:
         prof = self.cache.profile(sc, self.positions_m[k], need, max_slots=budget, give_up=True)
         if not prof.covers(need, budget):
             return None  # the flight gave up: the data cannot be sent within the budget
-        tt = float(prof.delivery_offset(np.array([need]), path=0)[0])
-        G = float(average_gain(P, Ts, Ts + tt, self.start_slot, self.previous_generation, T))
-        if not np.isfinite(G) or (at_least is not None and G < at_least):
+        tt = prof.delivery_offset_scalar(need)
+        G = _average_gain_scalar(P, Ts, Ts + tt, self.start_slot, self.previous_generation, T)
+        if not math.isfinite(G) or (at_least is not None and G < at_least):
             return None
         return CycleDesign(k, w, tt, P, G, iterations)
 
@@ -206,8 +285,8 @@ class SensingFlight:
         T = self.scenario.horizon_slots
 
         def reaches(tt: int) -> bool:
-            return bool(average_gain(P, Ts, Ts + tt, self.start_slot, self.previous_generation,
-                                     T) >= at_least)
+            return _average_gain_scalar(P, Ts, Ts + tt, self.start_slot,
+                                        self.previous_generation, T) >= at_least
 
         if self.start_slot + Ts - self.previous_generation <= 0 or reaches(budget):
             return budget

@@ -83,14 +83,14 @@ def _step_designs(f: SensingFlight, Ts: FloatArray, transmission_slots: float
     """
     sc = f.scenario
     T, t0 = sc.horizon_slots, sc.sensing.attempt_slots
-    xi, p_th = sc.sensing.xi_per_m, sc.sensing.p_th
+    p_th = sc.sensing.p_th
     dist, kmax, Tt = f.distance_m, f.kmax, transmission_slots
     x = f.cache.flight_times(sc, float(dist[0]), Ts)
     cands = []
     for kk in (np.floor(x), np.ceil(x)):
         k = np.clip(kk, 0, np.minimum(kmax, Ts - t0)).astype(np.int64)
         w = ((Ts - k) // t0).astype(np.int64)
-        P = update_success_probability(dist[k], xi, w)
+        P = f.success_probabilities(k, w)
         G = average_gain(P, k + w * t0, k + w * t0 + Tt, f.start_slot, f.previous_generation, T)
         cands.append((np.where(P >= p_th, G, -np.inf), k, w))
     (G0, k0, w0), (G1, k1, w1) = cands

@@ -141,6 +141,18 @@ class TransmissionProfile:
             out[:, k] = np.where(within, j, L + extra)
         return out if path is None else out[:, 0]
 
+    def delivery_offset_scalar(self, need_bits: float) -> float:
+        """:meth:`delivery_offset` of one need on path 0, as a float (the same arithmetic)."""
+        cum = self.cum_bits[:, 0]
+        L = cum.shape[0] - 1
+        j = int(np.searchsorted(cum, need_bits * (1 - 1e-12), side="left"))
+        if j <= L:
+            return float(j)
+        tail = float(self.tail_bits[0])
+        if not tail > 0:
+            return math.inf
+        return float(L + math.ceil((need_bits - float(cum[L])) / tail - 1e-12))
+
     def positions(self, path: int, n_slots: int) -> FloatArray:
         """Positions [m] at instants 0..n_slots of path ``path``, shape (n_slots+1, 3)."""
         L = self.s.shape[0] - 1

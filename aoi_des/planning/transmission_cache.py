@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections import OrderedDict
 from collections.abc import Callable, Hashable
+from dataclasses import fields
 from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
@@ -54,7 +55,8 @@ class TransmissionCache:
     by (method, task, start position, start slot, previous generation), so
     that the policies and orders of one scenario that ask for the same cycle
     (greedy's candidates, the first cycles of the random orders, the DP's
-    model and first cycle) optimize it once.
+    model and first cycle) optimize it once; and the sensing flights' geometry
+    by (task, start position), which no horizon changes.
 
     Parameters
     ----------
@@ -67,11 +69,18 @@ class TransmissionCache:
 
     Notes
     -----
-    A cache serves one scenario: the first call binds it, and a call with
-    another (unequal) scenario raises :class:`~aoi_des.errors.ArgumentError`
-    (field ``cache``). :func:`aoi_des.planning.policies.plan` makes a fresh
-    cache per call unless one is given, so callers that plan one scenario
-    with several policies can share one.
+    A cache serves one scenario, or several that differ only in their
+    horizon ``timing.horizon_slots`` (and their names): the first call binds
+    it, and a call with a scenario that differs in anything else raises
+    :class:`~aoi_des.errors.ArgumentError` (field ``cache``). The flights,
+    the flight times and the best SNR do not depend on the horizon (it only
+    bounds how far a flight is asked for, which :meth:`profile` checks), so
+    the horizons share them; a remembered result is a function of the
+    horizon too unless it is remembered with ``any_horizon``.
+    :func:`aoi_des.planning.policies.plan` makes a fresh cache per call
+    unless one is given, so callers that plan one scenario with several
+    policies, or at several horizons (a campaign's points along T), can
+    share one.
     """
 
     def __init__(self, max_entries: int = 4096) -> None:
@@ -81,6 +90,7 @@ class TransmissionCache:
         self.hits = 0
         self.misses = 0
         self._scenario: Scenario | None = None
+        self._physics: tuple[Any, ...] | None = None
         self._profiles: OrderedDict[tuple[float, float, float], TransmissionProfile] = \
             OrderedDict()
         self._best: tuple[float, FloatArray] | None = None
@@ -101,21 +111,27 @@ class TransmissionCache:
         """Drop every stored flight (and the scenario binding)."""
         self._profiles.clear()
         self._scenario = None
+        self._physics = None
         self._best = None
         self._bits_bound = None
         self._undelivered = False
         self._flight_times.clear()
         self._memo.clear()
 
-    def remember(self, scenario: Scenario, key: Hashable, compute: Callable[[], _T]) -> _T:
+    def remember(self, scenario: Scenario, key: Hashable, compute: Callable[[], _T], *,
+                 any_horizon: bool = False) -> _T:
         """``compute()``, or what it returned for an equal ``key`` before (least recently used).
 
         For results that are a function of the scenario and ``key`` alone
         (the caller puts every argument in the key, floats and positions
         exactly, e.g. as bytes): a remembered one is the one that would be
-        computed. At most ``max_entries`` results are kept.
+        computed. The scenario's horizon is part of the key unless
+        ``any_horizon`` says the result does not depend on it. At most
+        ``max_entries`` results are kept.
         """
         self._bind(scenario)
+        if not any_horizon:
+            key = (scenario.timing.horizon_slots, key)
         if key in self._memo:
             self._memo.move_to_end(key)
             return self._memo[key]
@@ -197,11 +213,17 @@ class TransmissionCache:
         return self._bits_bound
 
     def _bind(self, scenario: Scenario) -> None:
-        if self._scenario is None:
-            self._scenario = scenario
-        elif scenario is not self._scenario and scenario != self._scenario:
-            raise ArgumentError("cache", self, f"serves scenario {self._scenario.name!r}, not "
-                                f"{scenario.name!r}; use one cache per scenario")
+        if scenario is self._scenario:
+            return
+        physics = sharing_key(scenario)
+        if self._physics is None:
+            self._physics = physics
+        elif physics != self._physics:
+            bound = self._scenario.name if self._scenario is not None else "?"
+            raise ArgumentError("cache", self, f"serves scenario {bound!r}, not "
+                                f"{scenario.name!r}, which differs in more than its horizon; "
+                                "use one cache per scenario")
+        self._scenario = scenario
 
     def profile(self, scenario: Scenario, start_m: FloatArray, need_bits: float,
                 max_slots: int, *, give_up: bool = False) -> TransmissionProfile:
@@ -235,4 +257,16 @@ class TransmissionCache:
         return prof
 
 
-__all__ = ["TransmissionCache"]
+def sharing_key(scenario: Scenario) -> tuple[Any, ...]:
+    """What a cache's results may depend on: the scenario's compared fields but the horizon.
+
+    Scenarios with equal keys can share one :class:`TransmissionCache`
+    (hashable: campaigns group their points by it).
+    """
+    timing = tuple((f.name, getattr(scenario.timing, f.name)) for f in fields(scenario.timing)
+                   if f.compare and f.name != "horizon_slots")
+    return (timing, *(getattr(scenario, f.name) for f in fields(scenario)
+                      if f.compare and f.name not in ("name", "description", "timing")))
+
+
+__all__ = ["TransmissionCache", "sharing_key"]

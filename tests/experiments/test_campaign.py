@@ -20,6 +20,7 @@ import pytest
 
 from aoi_des.cli import main as cli
 from aoi_des.errors import AoiDesError, CampaignError, UnknownKeyError
+from aoi_des.experiments import runner
 from aoi_des.experiments.campaign import bundled_campaigns, campaign_from_dict, load_campaign
 from aoi_des.experiments.grid import expand_values
 from aoi_des.experiments.reports import campaign_status, campaign_summary, replications_frame
@@ -294,6 +295,31 @@ def test_quick_campaign_is_tiny() -> None:
 # ---------------------------------------------------------------------------
 # runs: per-point failures
 # ---------------------------------------------------------------------------
+def test_points_that_differ_only_in_the_horizon_are_planned_together() -> None:
+    # Their planning shares one cache (runner._plan_points); a campaign along
+    # T alone is still cut into tasks enough for every worker.
+    c = load_campaign("claims_atlas_subset")
+    todo = {i: ["dp"] for i in range(12)}  # 4 layouts x 3 horizons
+    scs = {i: c.scenario_for(c.points[i]) for i in todo}
+    groups = runner._planning_groups(todo, scs, workers=1)
+    assert [[i for i, _, _ in g] for g in groups] == [[0, 1, 2], [3, 4, 5], [6, 7, 8],
+                                                      [9, 10, 11]]
+    assert all(len({(scs[i].layout.family, scs[i].layout.seed) for i, _, _ in g}) == 1
+               for g in groups)
+    # 12 points on 2 workers: 8 tasks wanted, so pieces of at most 2 points.
+    assert [len(g) for g in runner._planning_groups(todo, scs, workers=2)] == [2, 1] * 4
+    along_t = {i: ["dp"] for i in (0, 1, 2)}
+    assert len(runner._planning_groups(along_t, scs, workers=2)) == 3
+    # A grouped point's plans are those of the point planned alone.
+    (_, alone), = runner._plan_points([(1, scs[1], ["dp", "random"])], c.seed, "vectorized",
+                                      "mean", 40, 2)
+    grouped = dict(runner._plan_points([(i, scs[i], ["dp", "random"]) for i in (0, 1, 2)],
+                                       c.seed, "vectorized", "mean", 40, 2))
+    for (_, _, s1, e1), (_, _, s2, e2) in zip(alone, grouped[1], strict=True):
+        assert e1 is None and e2 is None
+        assert s1["expected_exact"] == s2["expected_exact"] and s1["sequence"] == s2["sequence"]
+
+
 def test_invalid_points_are_recorded_as_failed_while_the_others_complete(tmp_path: Path
                                                                          ) -> None:
     c = campaign_from_dict(doc(

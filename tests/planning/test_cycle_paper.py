@@ -16,10 +16,11 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from aoi_des.model.sensing import optimal_flight_time
+from aoi_des.model.sensing import attempts_needed, optimal_flight_time, update_success_probability
 from aoi_des.planning import cycle as cy
+from aoi_des.planning import cycle_design as cd
 from aoi_des.planning import cycle_paper as cp
-from aoi_des.planning.cycle_design import SensingFlight
+from aoi_des.planning.cycle_design import SensingFlight, average_gain
 from aoi_des.planning.transmission_cache import TransmissionCache
 
 instances = st.tuples(
@@ -52,6 +53,44 @@ def test_pruned_sensing_step_is_the_full_enumeration(make_scenario, case) -> Non
     assert np.all(bound >= G)
     i = int(np.argmax(G))
     assert picked == ((int(k[i]), int(w[i])) if np.isfinite(G[i]) else None)
+
+
+@settings(max_examples=30, deadline=None)
+@given(instances)
+def test_a_flights_scalar_figures_are_the_vector_functions(make_scenario, case) -> None:
+    # evaluate() works on floats (SensingFlight.success_probability,
+    # delivery_offset_scalar, the scalar G_avg) and the sensing step on the
+    # geometry's stored ln(1 - p): the same numbers, bit for bit, as the
+    # documented vector functions.
+    r, a, sx, sy, sz, t, gfrac, p_th, _ = case
+    sc = make_scenario([(r * np.cos(a), r * np.sin(a))], timing__horizon_slots=30_000,
+                       sensing__p_th=p_th)
+    assume(np.linalg.norm(np.array([sx, sy, sz]) - sc.bs_position_m) > sc.bs.min_separation_m)
+    cache = TransmissionCache()
+    f = SensingFlight.of(sc, 0, np.array([sx, sy, sz]), t, -gfrac * t, cache)
+    assert not f.distance_m.flags.writeable and not f.attempts.flags.writeable
+    # The geometry is the start point's, whatever the slot and the horizon.
+    other = sc.with_overrides({"timing.horizon_slots": 40_000})
+    assert SensingFlight.of(other, 0, np.array([sx, sy, sz]), 7, 0.0, cache).geometry \
+        is f.geometry
+    xi = sc.sensing.xi_per_m
+    k = np.arange(f.kmax + 1)
+    for w in (0, 1, 3, int(f.attempts[0]), 10**6):
+        ws = np.full(k.shape, w)
+        want = update_success_probability(f.distance_m, xi, ws)
+        np.testing.assert_array_equal(f.success_probabilities(k, ws), want)
+        assert [f.success_probability(int(i), w) for i in k[:: max(1, len(k) // 20)]] == \
+            want[:: max(1, len(k) // 20)].tolist()
+    np.testing.assert_array_equal(f.attempts, attempts_needed(f.distance_m, xi, p_th))
+    need = 3 * sc.sensing.data_per_attempt_bits
+    prof = cache.profile(sc, f.positions_m[0], need, 5_000)
+    for bits in (0.0, need / 7, need, prof.cum_bits[-1, 0], 2 * prof.cum_bits[-1, 0]):
+        assert prof.delivery_offset_scalar(bits) == prof.delivery_offset(np.array([bits]),
+                                                                         path=0)[0]
+    for P, Ts, D in ((0.95, 12.0, 400.0), (0.99, 3.0, 29_990.0 - t), (0.9, 5.0, np.inf),
+                     (0.9, 5.0, 0.0)):
+        assert cd._average_gain_scalar(P, Ts, D, t, -gfrac * t, 30_000) == \
+            float(average_gain(P, Ts, D, t, -gfrac * t, 30_000))
 
 
 @settings(max_examples=20, deadline=None)

@@ -133,6 +133,42 @@ def test_a_cache_serves_one_scenario(paper: Scenario, uma_av: Scenario) -> None:
         cache.profile(uma_av, start, 20e6, 500)
 
 
+def test_a_cache_serves_the_horizons_of_one_scenario(paper: Scenario) -> None:
+    # Scenarios that differ only in their horizon (and name) share the
+    # flights; anything else is another scenario.
+    cache = TransmissionCache()
+    start = np.array([150.0, 80.0, 25.0])
+    a = cache.profile(paper, start, 20e6, 500)
+    misses = cache.misses
+    longer = paper.with_overrides({"timing.horizon_slots": 60_000, "name": "longer"})
+    assert cache.profile(longer, start, 20e6, 500) is a and cache.misses == misses
+    with pytest.raises(ArgumentError, match=r"^cache = .*differs in more than its horizon"):
+        cache.profile(paper.with_overrides({"sensing.p_th": 0.9}), start, 20e6, 500)
+    # A remembered result is the horizon's own unless it is any horizon's.
+    assert cache.remember(paper, "k", lambda: 1) == 1
+    assert cache.remember(longer, "k", lambda: 2) == 2
+    assert cache.remember(paper, "k", lambda: 3) == 1
+    assert cache.remember(paper, "g", lambda: 4, any_horizon=True) == 4
+    assert cache.remember(longer, "g", lambda: 5, any_horizon=True) == 4
+
+
+def test_plans_at_several_horizons_with_one_cache_equal_plans_without(make_scenario) -> None:
+    # A campaign's points along T share one cache (experiments.runner): each
+    # plan is the one of a fresh cache, cycle for cycle.
+    base = make_scenario([(60.0, 30.0), (-40.0, 50.0), (30.0, -70.0)], timing__horizon_slots=3000)
+    cache = TransmissionCache()
+    for horizon in (3000, 6000, 4500):
+        sc = base.with_overrides({"timing.horizon_slots": horizon})
+        for policy in ("dp", "greedy", "random"):
+            alone = plan(sc, policy)
+            shared = plan(sc, policy, cache=cache)
+            assert shared.to_frame().equals(alone.to_frame()), (horizon, policy)
+            for c1, c2 in zip(alone.cycles, shared.cycles, strict=True):
+                np.testing.assert_array_equal(c1.positions_m, c2.positions_m)
+                np.testing.assert_array_equal(c1.tx_bits, c2.tx_bits)
+    assert cache.hits > 0
+
+
 def test_plans_with_a_shared_cache_equal_plans_without(make_scenario) -> None:
     sc = make_scenario([(60.0, 30.0), (-40.0, 50.0), (30.0, -70.0)], timing__horizon_slots=6000)
     cache = TransmissionCache()
