@@ -75,8 +75,9 @@ def plan_summary(p: Plan) -> dict[str, Any]:
     }
 
 
-PointPlans = list[tuple[str, Work | None, dict[str, Any] | None, str | None]]
-"""Per policy of a point: (policy, payload or pool, stored summary, error)."""
+PointPlans = list[tuple[str, Work | None, dict[str, Any] | None, str | None, dict[int, bytes]]]
+"""Per policy of a point: (policy, payload or pool, stored summary, error, the payloads
+encoded for the store (:func:`_encoded`), made on the worker)."""
 
 
 def _plan_points(group: Sequence[tuple[int, Scenario, Sequence[str]]], seed: int, engine: str,
@@ -113,10 +114,11 @@ def _plan_point(point: int, scenario: Scenario, policies: Sequence[str], seed: i
         pass
     for policy in policies:
         try:
-            out.append((policy, *_plan_policy(scenario, policy, seed, engine, link, per_order,
-                                              n_orders, shared.get(policy)), None))
+            work, summary = _plan_policy(scenario, policy, seed, engine, link, per_order,
+                                         n_orders, shared.get(policy))
+            out.append((policy, work, summary, None, _encoded(work)))
         except Exception as e:  # one bad point never stops the others
-            out.append((policy, None, None, error_text(e)))
+            out.append((policy, None, None, error_text(e), {}))
     return point, out
 
 
@@ -475,19 +477,22 @@ def _plan_all(campaign: Campaign, store: CampaignStore, be: Backend,
     try:
         tasks = [(group, campaign.seed, engine, campaign.link, campaign.replications_per_order,
                   n_orders) for group in _planning_groups(todo, scenarios, be.workers)]
-        for point, results in (r for rs in be.map(_plan_points, tasks) for r in rs):
-            bar.update(1)
-            for policy, work, summary, err in results:
-                if err is not None or work is None or summary is None:
-                    store.set_plan(point, policy, "failed", error=f"planning failed: {err}")
-                    continue
-                # Payloads first: a "planned" row always has them.
-                store.set_payloads(point, policy, _encoded(work))
-                store.set_plan(point, policy, "planned",
-                               expected_exact=summary.pop("expected_exact"),
-                               expected_approx=summary.pop("expected_approx"), plan=summary)
-                works[(point, policy)] = work
-                summaries[(point, policy)] = summary
+        for group in be.map(_plan_points, tasks):
+            with store.batch():  # one transaction per task: a "planned" row has its payloads
+                for point, results in group:
+                    bar.update(1)
+                    for policy, work, summary, err, blobs in results:
+                        if err is not None or work is None or summary is None:
+                            store.set_plan(point, policy, "failed",
+                                           error=f"planning failed: {err}")
+                            continue
+                        store.set_payloads(point, policy, blobs)
+                        store.set_plan(point, policy, "planned",
+                                       expected_exact=summary.pop("expected_exact"),
+                                       expected_approx=summary.pop("expected_approx"),
+                                       plan=summary)
+                        works[(point, policy)] = work
+                        summaries[(point, policy)] = summary
     finally:
         bar.close()
     return works, summaries

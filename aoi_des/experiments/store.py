@@ -191,6 +191,7 @@ class CampaignStore(RowTables, SummaryTables):
         #: The run that claimed the store (:func:`open_for_run`), 0 for a reader.
         self.run = run
         self._tables: set[str] | None = None
+        self._depth = 0  # nesting of _tx / batch: only the outermost commits
 
     # -- life cycle ---------------------------------------------------------
     def close(self) -> None:
@@ -218,20 +219,31 @@ class CampaignStore(RowTables, SummaryTables):
 
     # -- transactions -------------------------------------------------------
     class _Tx:
-        def __init__(self, con: sqlite3.Connection) -> None:
-            self.con = con
+        """One transaction; inside :meth:`batch`, part of the batch's."""
+
+        def __init__(self, store: CampaignStore) -> None:
+            self.store = store
 
         def __enter__(self) -> None:
-            self.con.execute("BEGIN IMMEDIATE")
+            if self.store._depth == 0:
+                self.store.con.execute("BEGIN IMMEDIATE")
+            self.store._depth += 1
 
         def __exit__(self, et: object, ev: object, tb: object) -> None:
-            if et is None:
-                self.con.execute("COMMIT")
-            else:
-                self.con.execute("ROLLBACK")
+            self.store._depth -= 1
+            if self.store._depth == 0:
+                self.store.con.execute("COMMIT" if et is None else "ROLLBACK")
 
     def _tx(self) -> CampaignStore._Tx:
-        return CampaignStore._Tx(self.con)
+        return CampaignStore._Tx(self)
+
+    def batch(self) -> CampaignStore._Tx:
+        """A context in which the writes are one transaction (one commit, one sync).
+
+        For many small writes that belong together (the plans of one planning
+        task): all of them are stored, or none if the block raises.
+        """
+        return CampaignStore._Tx(self)
 
     # -- points and plans ---------------------------------------------------
     def insert_points(self, points: Iterable[Mapping[str, Any]], policies: Iterable[str]) -> None:

@@ -74,7 +74,13 @@ from aoi_des.model.sensing import (
     optimal_flight_time,
     update_success_probability,
 )
-from aoi_des.planning.cycle_design import CycleDesign, SensingFlight, average_gain, envelope
+from aoi_des.planning.cycle_design import (
+    CycleDesign,
+    SensingFlight,
+    average_gain,
+    envelope,
+    flight_geometry,
+)
 from aoi_des.planning.cycle_paper import optimize_cycle_paper
 from aoi_des.planning.schedule import Cycle
 from aoi_des.planning.transmission import TransmissionProfile, transmission_profile
@@ -237,7 +243,12 @@ def _flight_and_upload(
     sc = scenario
     cache = cache if cache is not None else TransmissionCache()
     k, w = design.flight_slots, design.attempts
-    flight = geo.sensing_flight(start_m, sc.task_positions_m[task], k, sc.step_m, *envelope(sc))
+    # geo.sensing_flight of k slots: the first k + 1 points of the longest
+    # useful one (a longer flight hovers above the target).
+    longest = flight_geometry(sc, task, start_m, cache)
+    flight = (longest.positions_m[: k + 1] if k <= longest.kmax else
+              geo.sensing_flight(start_m, sc.task_positions_m[task], k, sc.step_m,
+                                 *envelope(sc)))
     need = w * sc.sensing.data_per_attempt_bits
     g = start_slot + k + w * sc.sensing.attempt_slots
     prof = cache.profile(sc, flight[-1], need, max_slots=sc.horizon_slots - g)

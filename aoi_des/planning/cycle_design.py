@@ -30,7 +30,8 @@ from aoi_des.planning.transmission_cache import TransmissionCache
 if TYPE_CHECKING:
     from aoi_des.config.scenario import Scenario
 
-__all__ = ["CycleDesign", "FlightGeometry", "SensingFlight", "average_gain", "envelope"]
+__all__ = ["CycleDesign", "FlightGeometry", "SensingFlight", "average_gain", "envelope",
+           "flight_geometry"]
 
 
 @dataclass(frozen=True)
@@ -144,6 +145,18 @@ class FlightGeometry(NamedTuple):
     log_failure: FloatArray
 
 
+def flight_geometry(scenario: Scenario, task: int, start_m: FloatArray,
+                    cache: TransmissionCache) -> FlightGeometry:
+    """:class:`FlightGeometry` of the flight from ``start_m`` [m] to task ``task``, remembered.
+
+    ``positions_m[:k + 1]`` is :func:`aoi_des.model.geometry.sensing_flight`
+    of ``k`` slots, element for element.
+    """
+    x0 = np.asarray(start_m, dtype=float)
+    return cache.remember(scenario, ("sensing flight", int(task), x0.tobytes()),
+                          lambda: _flight_geometry(scenario, task, x0), any_horizon=True)
+
+
 def _flight_geometry(scenario: Scenario, task: int, start_m: FloatArray) -> FlightGeometry:
     """:class:`FlightGeometry` of the flight from ``start_m`` [m] to task ``task``."""
     target = scenario.task_positions_m[task]
@@ -185,10 +198,8 @@ class SensingFlight:
     def of(cls, scenario: Scenario, task: int, start_m: FloatArray, start_slot: int,
            previous_generation: float, cache: TransmissionCache | None) -> SensingFlight:
         cache = cache if cache is not None else TransmissionCache()
-        x0 = np.asarray(start_m, dtype=float)
-        geometry = cache.remember(scenario, ("sensing flight", int(task), x0.tobytes()),
-                                  lambda: _flight_geometry(scenario, task, x0), any_horizon=True)
-        return cls(scenario, geometry, start_slot, previous_generation, cache)
+        return cls(scenario, flight_geometry(scenario, task, start_m, cache), start_slot,
+                   previous_generation, cache)
 
     @property
     def positions_m(self) -> FloatArray:

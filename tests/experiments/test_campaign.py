@@ -315,9 +315,10 @@ def test_points_that_differ_only_in_the_horizon_are_planned_together() -> None:
                                       "mean", 40, 2)
     grouped = dict(runner._plan_points([(i, scs[i], ["dp", "random"]) for i in (0, 1, 2)],
                                        c.seed, "vectorized", "mean", 40, 2))
-    for (_, _, s1, e1), (_, _, s2, e2) in zip(alone, grouped[1], strict=True):
+    for (_, _, s1, e1, b1), (_, _, s2, e2, b2) in zip(alone, grouped[1], strict=True):
         assert e1 is None and e2 is None
         assert s1["expected_exact"] == s2["expected_exact"] and s1["sequence"] == s2["sequence"]
+        assert b1 == b2 and len(b1) >= 1  # the same payloads, encoded on the worker
 
 
 def test_invalid_points_are_recorded_as_failed_while_the_others_complete(tmp_path: Path

@@ -89,6 +89,35 @@ def test_wal_mode_and_metadata(tmp_path: Path) -> None:
     con.close()
 
 
+def test_a_batch_is_one_transaction(tmp_path: Path) -> None:
+    # The plans of one planning task are written in one batch: a reader sees
+    # all of them or none, and a failure inside stores none.
+    c = tiny()
+    path = tmp_path / "s.sqlite"
+    with open_for_run(path, **open_kw(c)) as st:
+        st.insert_points([{"point": i, "origin": "grid", "overrides": {}, "grid": {}}
+                          for i in range(2)], ["greedy"])
+        reader = sqlite3.connect(path)
+
+        def planned() -> int:
+            return reader.execute("SELECT COUNT(*) FROM plans WHERE status = 'planned'"
+                                  ).fetchone()[0]
+
+        with st.batch():
+            st.set_payloads(0, "greedy", {-1: b"x"})
+            st.set_plan(0, "greedy", "planned", plan={})
+            assert planned() == 0  # not committed yet
+            st.set_plan(1, "greedy", "planned", plan={})
+        assert planned() == 2
+        with pytest.raises(RuntimeError), st.batch():
+            st.set_plan(0, "greedy", "failed", error="x")
+            raise RuntimeError("stop")
+        assert planned() == 2 and st.payloads(0, "greedy") == {-1: b"x"}
+        st.set_plan(1, "greedy", "failed", error="y")  # outside a batch: its own commit
+        assert planned() == 1
+        reader.close()
+
+
 def test_source_hash_follows_the_package_sources(tmp_path: Path) -> None:
     pkg = tmp_path / "pkg"
     (pkg / "sub").mkdir(parents=True)
