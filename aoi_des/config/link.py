@@ -154,7 +154,7 @@ def plane_snr_gradient_function_scalar(scenario: Scenario
 
     The SNR is :func:`plane_snr_function_scalar`'s, operation for operation.
     """
-    gradient = scenario.channel_model.mean_pathloss_plane_gradient_scalar
+    gradient = scenario.channel_model.mean_pathloss_plane_gradient_function_scalar()
     zb = float(scenario.bs.position_m[2])
     tx, noise = float(scenario.radio.tx_power_dbm), float(scenario.radio.noise_dbm)
 

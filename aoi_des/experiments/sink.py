@@ -141,6 +141,9 @@ class Pairing:
         self.per_order: dict[Hashable, int | None] = {}
         self.progress: dict[tuple[Hashable, Hashable], int] = {}
         self.live: set[tuple[Hashable, Hashable]] = set()
+        # The live pairs of each job (a campaign has thousands of jobs: a scan
+        # of every live pair per chunk would grow with their square).
+        self._live_of: dict[Hashable, dict[tuple[Hashable, Hashable], None]] = {}
         #: Per job: the chunks of scores waiting, ``start -> (stop, scores, shift)``.
         self.waiting: dict[Hashable, dict[int, tuple[int, np.ndarray, float]]] = {}
 
@@ -155,11 +158,19 @@ class Pairing:
             pair = (other, key)
             self.progress[pair] = int((progress or {}).get(pair, 0))
             self.live.add(pair)
+            self._live_of.setdefault(other, {})[pair] = None
+            self._live_of.setdefault(key, {})[pair] = None
         self.members[group].append(key)
         self.waiting.setdefault(key, {})
 
     def pairs_of(self, key: Hashable) -> list[tuple[Hashable, Hashable]]:
-        return [p for p in self.live if key in p]
+        """The live pairs ``key`` is in (in the order they were made)."""
+        return list(self._live_of.get(key, ()))
+
+    def _drop(self, pair: tuple[Hashable, Hashable]) -> None:
+        self.live.discard(pair)
+        for k in pair:
+            self._live_of.get(k, {}).pop(pair, None)
 
     def wait(self, key: Hashable, start: int, y: np.ndarray, shift: float) -> None:
         """Keep scores of ``key`` from ``start`` (restored from a store, say)."""
@@ -199,7 +210,7 @@ class Pairing:
 
     def cut(self, pair: tuple[Hashable, Hashable]) -> None:
         """Fold nothing more into ``pair`` (its scores cannot be completed)."""
-        self.live.discard(pair)
+        self._drop(pair)
 
     def add(self, group: Hashable, key: Hashable, start: int, y: np.ndarray, shift: float
             ) -> tuple[list[tuple[Hashable, Hashable, int, int, Quantity]], list[Hashable],
@@ -247,7 +258,7 @@ class Pairing:
     def leave(self, group: Hashable, key: Hashable) -> list[tuple[Hashable, int]]:
         """``key`` failed: its pairs stop where they are; the chunks released."""
         for p in self.pairs_of(key):
-            self.live.discard(p)
+            self._drop(p)
         return self.release(group)
 
     def release(self, group: Hashable) -> list[tuple[Hashable, int]]:

@@ -44,6 +44,7 @@ References
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Protocol
 
@@ -344,6 +345,35 @@ class AlHouraniChannel(PlaneChannel):
         k = (self.eta_los_db - self.eta_nlos_db) * self.b * (180.0 / math.pi) * (p * (1.0 - p))
         inv = 1.0 / (r * r + dz * dz)
         return pl, (_FSPL_SLOPE_DB * r - k * dz) * inv, (_FSPL_SLOPE_DB * dz + k * r) * inv
+
+    def mean_pathloss_plane_gradient_function_scalar(
+            self) -> Callable[[float, float, float], tuple[float, float, float]]:
+        """:meth:`mean_pathloss_plane_gradient_scalar` with the model's constants bound.
+
+        The same body, operation for operation, on local names instead of the
+        instance's attributes: the planner's transmission flight calls it
+        every slot of every flight.
+        """
+        b, a, ln_a = self.b, self.a, self._ln_a
+        off, los, nlos = self._fspl_offset_db, self.eta_los_db, self.eta_nlos_db
+        kk = (self.eta_los_db - self.eta_nlos_db) * self.b * (180.0 / math.pi)
+        log10, hypot, degrees, atan2, exp = (math.log10, math.hypot, math.degrees, math.atan2,
+                                             math.exp)
+        slope = _FSPL_SLOPE_DB
+
+        def gradient(horizontal_m: float, offset_m: float, height_m: float = 0.0
+                     ) -> tuple[float, float, float]:
+            r, dz = horizontal_m, offset_m
+            fspl = 20.0 * log10(hypot(r, dz)) + off
+            x = b * (degrees(atan2(dz, r)) - a) - ln_a
+            e = exp(-abs(x))
+            p = 1.0 / (1.0 + e) if x >= 0.0 else e / (1.0 + e)
+            pl = p * (fspl + los) + (1.0 - p) * (fspl + nlos)
+            k = kk * (p * (1.0 - p))
+            inv = 1.0 / (r * r + dz * dz)
+            return pl, (slope * r - k * dz) * inv, (slope * dz + k * r) * inv
+
+        return gradient
 
     def validate(self, uav_m: ArrayLike, bs_m: ArrayLike) -> None:
         """Check that every position is in the validity range (``d > 0``).

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import math
 import numbers
+from collections.abc import Callable
 from typing import Any, ClassVar
 
 import numpy as np
@@ -271,6 +272,13 @@ class PlaneChannel:
                                             height_m: float) -> tuple[float, float, float]:
         """Scalar twin of :meth:`mean_pathloss_plane_gradient` on Python floats."""
         raise NotImplementedError
+
+    def mean_pathloss_plane_gradient_function_scalar(
+            self) -> Callable[[float, float, float], tuple[float, float, float]]:
+        """:meth:`mean_pathloss_plane_gradient_scalar` as a function ``f(horizontal_m,
+        offset_m, height_m)``, its constants bound (for a caller that evaluates it every
+        slot); the same numbers."""
+        return self.mean_pathloss_plane_gradient_scalar
 
     def los_probability_plane(self, horizontal_m: ArrayLike, offset_m: ArrayLike,
                               height_m: ArrayLike) -> FloatArray:

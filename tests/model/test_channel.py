@@ -609,6 +609,19 @@ def test_scalar_twin_of_the_plane_pathloss_agrees_with_the_vector(
     np.testing.assert_allclose(sca, vec, rtol=1e-12, atol=0.0)
 
 
+@pytest.mark.parametrize("model", [m for m in ALL_MODELS if m.plane_gradient]
+                         + [AlHouraniChannel(1e9, 12.0, 0.135, 1.0, 20.0)],
+                         ids=lambda m: f"{m.name}-{m.carrier_hz:g}")
+def test_bound_plane_gradient_function_is_the_scalar_method(model: ch.ChannelModel) -> None:
+    # The planner's slot loop calls the bound function: the method's numbers, bit for bit.
+    f = model.mean_pathloss_plane_gradient_function_scalar()
+    horizontal, offset, height = _random_plane_points(2000, 12)
+    for r, dz, z in zip(horizontal.tolist(), offset.tolist(), height.tolist(), strict=True):
+        if r == 0.0 and dz == 0.0:
+            continue
+        assert f(r, dz, z) == model.mean_pathloss_plane_gradient_scalar(r, dz, z)
+
+
 @pytest.mark.parametrize("model", ALL_MODELS, ids=lambda m: m.name)
 def test_position_methods_are_the_plane_methods(model: ch.ChannelModel) -> None:
     rng = np.random.default_rng(5)
