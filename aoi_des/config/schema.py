@@ -20,6 +20,7 @@ table per section of :data:`~aoi_des.config.sections.SECTIONS`, the
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import stat
 import sys
@@ -299,10 +300,17 @@ def apply_override(doc: dict[str, Any], key: str, value: Any) -> None:
     _table(sec, doc.setdefault(sec, {}))[name] = value
 
 
+@functools.cache
+def _type_hints(cls: type) -> dict[str, Any]:
+    """``typing.get_type_hints`` of a section class (evaluated once: campaigns build
+    thousands of scenarios)."""
+    return typing.get_type_hints(cls)
+
+
 def parse_section(name: str, raw: Any) -> Any:
     """The section object of table ``name`` (an instance of ``SECTIONS[name]``)."""
     cls = SECTIONS[name]
-    hints = typing.get_type_hints(cls)
+    hints = _type_hints(cls)
     names = [f.name for f in dataclasses.fields(cls)]
     values = {}
     # Key by key, so that the first bad entry of the table is the one reported.

@@ -429,6 +429,14 @@ def _scenarios(campaign: Campaign, store: CampaignStore, todo: list[int],
     per-point errors are recorded."""
     stored = {p["point"]: p for p in store.points()}
     out: dict[int, Scenario] = {}
+    with store.batch():  # one commit for the points' scenarios
+        _store_scenarios(campaign, store, todo, built, stored, out)
+    return out
+
+
+def _store_scenarios(campaign: Campaign, store: CampaignStore, todo: list[int],
+                     built: dict[int, Scenario], stored: dict[int, dict[str, Any]],
+                     out: dict[int, Scenario]) -> None:
     for i in todo:
         try:
             sc = built[i] if i in built else campaign.scenario_for(campaign.points[i])
@@ -438,7 +446,6 @@ def _scenarios(campaign: Campaign, store: CampaignStore, todo: list[int],
         out[i] = sc
         if stored[i]["status"] != "ok":
             store.set_point(i, "ok", error=None, scenario=sc.to_dict())
-    return out
 
 
 def _orders_to_plan(campaign: Campaign) -> int:
@@ -514,13 +521,15 @@ def _jobs(campaign: Campaign, store: CampaignStore, works: dict[tuple[int, str],
                                      rule.first_checkpoint(), rule.confidence, campaign.tilt))
     runs = store.done_runs()
     jobs = []
-    for key, w in works.items():
-        s = sampling[key]
-        store.set_plan(key[0], key[1], "planned", plan={**summaries[key], "sampling": s.record()})
-        done = Done()
-        for a, b in runs.get(key, ()):
-            done.add(a, b)
-        jobs.append(Job(key, key[0], w, done, estimator=s.estimator, tilt=s.tilt))
+    with store.batch():  # bookkeeping of every job: one commit
+        for key, w in works.items():
+            s = sampling[key]
+            store.set_plan(key[0], key[1], "planned",
+                           plan={**summaries[key], "sampling": s.record()})
+            done = Done()
+            for a, b in runs.get(key, ()):
+                done.add(a, b)
+            jobs.append(Job(key, key[0], w, done, estimator=s.estimator, tilt=s.tilt))
     return jobs, {key: sampling[key].task_baselines for key in works}
 
 

@@ -26,6 +26,14 @@ def _pair(job: Job) -> tuple[int, str]:
     return int(key[0]), str(key[1])
 
 
+def _by_point(jobs: Sequence[Job]) -> dict[int, list[Job]]:
+    """The jobs of each point, in their order (one pass: a campaign has thousands)."""
+    out: dict[int, list[Job]] = {}
+    for j in jobs:
+        out.setdefault(_pair(j)[0], []).append(j)
+    return out
+
+
 class StoreSink:
     """Commits every chunk; records stopping points and failures per (point, policy)."""
 
@@ -78,8 +86,9 @@ class SummaryStoreSink(StoreSink):
         self.points: set[int] = set()
 
     def reserve(self, jobs: Sequence[Job], replications: int) -> None:
-        for point in sorted({_pair(j)[0] for j in jobs} - self.points):
-            self._restore(point, [j for j in jobs if _pair(j)[0] == point])
+        by_point = _by_point(jobs)
+        for point in sorted(set(by_point) - self.points):
+            self._restore(point, by_point[point])
 
     def _restore(self, point: int, jobs: Sequence[Job]) -> None:
         """Join a point's jobs to the pairing, with what the store has folded and kept."""
@@ -93,7 +102,7 @@ class SummaryStoreSink(StoreSink):
             if (point, policy) in self.pairing.waiting:
                 self.pairing.wait((point, policy), start, y, shift)
         done = {j.key: j.done for j in members}
-        for a, b in list(self.pairing.live):
+        for a, b in {pair: None for j in members for pair in self.pairing.pairs_of(j.key)}:
             p = self.pairing.progress[(a, b)]
             if a in done and b in done and not (self.pairing.supplies(a, p, done[a])
                                                 and self.pairing.supplies(b, p, done[b])):
@@ -123,9 +132,10 @@ class SummaryStoreSink(StoreSink):
         return summary.total
 
     def finish(self, jobs: Sequence[Job], replications: int, target_met: bool) -> None:
-        for point in sorted({_pair(j)[0] for j in jobs}):
-            self.store.compact(point, [_pair(j)[1] for j in jobs if _pair(j)[0] == point],
-                               replications)
+        by_point = _by_point(jobs)
+        with self.store.batch():
+            for point in sorted(by_point):
+                self.store.compact(point, [_pair(j)[1] for j in by_point[point]], replications)
         super().finish(jobs, replications, target_met)
 
     def fail(self, job: Job, start: int, stop: int, error: BaseException) -> None:
