@@ -143,6 +143,7 @@ class FlightGeometry(NamedTuple):
     closest_m: FloatArray
     attempts: NDArray[np.int64]
     log_failure: FloatArray
+    closest_log_failure: FloatArray
 
 
 def flight_geometry(scenario: Scenario, task: int, start_m: FloatArray,
@@ -168,12 +169,16 @@ def _flight_geometry(scenario: Scenario, task: int, start_m: FloatArray) -> Flig
     kmax = math.ceil(geo.polyline_length_m(way) / step - 1e-9)
     pos = geo.positions_along_polyline(way, step * np.arange(kmax + 1))
     dist = geo.distance_m(pos, target)
+    closest = np.minimum.accumulate(dist)
     # ln(1 - p) of update_success_probability, element by element.
     with np.errstate(divide="ignore", invalid="ignore"):
         log_failure = np.log1p(-np.minimum(attempt_success_probability(dist, xi), 1.0))
-    out = FlightGeometry(pos, dist, kmax, np.minimum.accumulate(dist),
-                         attempts_needed(dist, xi, scenario.sensing.p_th), log_failure)
-    for a in (out.positions_m, out.distance_m, out.closest_m, out.attempts, out.log_failure):
+        closest_log_failure = np.log1p(-np.minimum(attempt_success_probability(closest, xi),
+                                                   1.0))
+    out = FlightGeometry(pos, dist, kmax, closest,
+                         attempts_needed(dist, xi, scenario.sensing.p_th), log_failure,
+                         closest_log_failure)
+    for a in out[:2] + out[3:]:
         a.flags.writeable = False
     return out
 
@@ -243,9 +248,14 @@ class SensingFlight:
             return 1.0
         return float(-np.expm1(w * log_q))
 
-    def success_probabilities(self, k: NDArray[np.int64], w: NDArray[np.int64]) -> FloatArray:
-        """:meth:`success_probability` element by element (``k``, ``w`` of one shape)."""
-        log_q = self.geometry.log_failure[k]
+    def success_probabilities(self, k: NDArray[np.int64], w: NDArray[np.int64], *,
+                              closest: bool = False) -> FloatArray:
+        """:meth:`success_probability` element by element (``k``, ``w`` of one shape).
+
+        With ``closest``, at ``closest_m[k]`` instead of ``distance_m[k]``.
+        """
+        g = self.geometry
+        log_q = (g.closest_log_failure if closest else g.log_failure)[k]
         with np.errstate(invalid="ignore"):
             out = -np.expm1(np.asarray(w, dtype=float) * log_q)
         return np.where(w > 0, np.where(log_q == -np.inf, 1.0, out), 0.0)

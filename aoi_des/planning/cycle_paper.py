@@ -26,7 +26,6 @@ from aoi_des.model.arrays import FloatArray
 from aoi_des.model.sensing import (
     P_ROUNDS_TO_ONE,
     attempt_success_probability,
-    update_success_probability,
 )
 from aoi_des.planning.cycle_design import CycleDesign, SensingFlight, average_gain
 from aoi_des.planning.transmission_cache import TransmissionCache
@@ -86,16 +85,15 @@ def _step_designs(f: SensingFlight, Ts: FloatArray, transmission_slots: float
     p_th = sc.sensing.p_th
     dist, kmax, Tt = f.distance_m, f.kmax, transmission_slots
     x = f.cache.flight_times(sc, float(dist[0]), Ts)
-    cands = []
-    for kk in (np.floor(x), np.ceil(x)):
-        k = np.clip(kk, 0, np.minimum(kmax, Ts - t0)).astype(np.int64)
-        w = ((Ts - k) // t0).astype(np.int64)
-        P = f.success_probabilities(k, w)
-        G = average_gain(P, k + w * t0, k + w * t0 + Tt, f.start_slot, f.previous_generation, T)
-        cands.append((np.where(P >= p_th, G, -np.inf), k, w))
-    (G0, k0, w0), (G1, k1, w1) = cands
-    up = G1 > G0
-    return np.maximum(G0, G1), np.where(up, k1, k0), np.where(up, w1, w0)
+    # Both neighbouring slots at once (row 0: floor, row 1: ceil), element by element.
+    k = np.clip(np.stack([np.floor(x), np.ceil(x)]), 0,
+                np.minimum(kmax, Ts - t0)).astype(np.int64)
+    w = ((Ts - k) // t0).astype(np.int64)
+    P = f.success_probabilities(k, w)
+    G = average_gain(P, k + w * t0, k + w * t0 + Tt, f.start_slot, f.previous_generation, T)
+    G = np.where(P >= p_th, G, -np.inf)
+    up = G[1] > G[0]
+    return np.maximum(G[0], G[1]), np.where(up, k[1], k[0]), np.where(up, w[1], w[0])
 
 
 def _step_gain_bounds(f: SensingFlight, Ts: FloatArray, transmission_slots: float
@@ -117,14 +115,13 @@ def _step_gain_bounds(f: SensingFlight, Ts: FloatArray, transmission_slots: floa
     """
     sc = f.scenario
     T, t0 = sc.horizon_slots, sc.sensing.attempt_slots
-    xi, p_th = sc.sensing.xi_per_m, sc.sensing.p_th
+    p_th = sc.sensing.p_th
     k_cap = np.minimum(f.kmax, Ts - t0).astype(np.int64)
-    P = update_success_probability(f.closest_m[k_cap], xi, Ts // t0) * (1 + 1e-12)
-    bound = np.full(Ts.shape, -np.inf)
-    for back in range(t0):
-        ts = Ts - back
-        G = average_gain(P, ts, ts + transmission_slots, f.start_slot, f.previous_generation, T)
-        bound = np.maximum(bound, np.where(np.isfinite(G), np.maximum(G, 0.0), -np.inf))
+    P = f.success_probabilities(k_cap, (Ts // t0).astype(np.int64), closest=True) * (1 + 1e-12)
+    # The sensing times Ts - back, back = 0..t0-1, as the rows of one array.
+    ts = Ts[None, :] - np.arange(t0, dtype=float)[:, None]
+    G = average_gain(P, ts, ts + transmission_slots, f.start_slot, f.previous_generation, T)
+    bound = np.where(np.isfinite(G), np.maximum(G, 0.0), -np.inf).max(axis=0)
     return np.where(P >= p_th, bound, -np.inf)
 
 
