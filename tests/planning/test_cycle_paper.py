@@ -33,14 +33,21 @@ instances = st.tuples(
 )
 
 
-@settings(max_examples=40, deadline=None)
-@given(instances)
-def test_pruned_sensing_step_is_the_full_enumeration(make_scenario, case) -> None:
-    r, a, sx, sy, sz, t, gfrac, p_th, tt_scale = case
+def _flight_of(make_scenario, case) -> tuple[SensingFlight, TransmissionCache]:  # type: ignore[no-untyped-def]
+    """The sensing flight of one drawn instance (one task, T = 30000), and its cache."""
+    r, a, sx, sy, sz, t, gfrac, p_th, _ = case
     sc = make_scenario([(r * np.cos(a), r * np.sin(a))], timing__horizon_slots=30_000,
                        sensing__p_th=p_th)
     assume(np.linalg.norm(np.array([sx, sy, sz]) - sc.bs_position_m) > sc.bs.min_separation_m)
-    f = SensingFlight.of(sc, 0, np.array([sx, sy, sz]), t, -gfrac * t, TransmissionCache())
+    cache = TransmissionCache()
+    return SensingFlight.of(sc, 0, np.array([sx, sy, sz]), t, -gfrac * t, cache), cache
+
+
+@settings(max_examples=40, deadline=None)
+@given(instances)
+def test_pruned_sensing_step_is_the_full_enumeration(make_scenario, case) -> None:
+    f, _ = _flight_of(make_scenario, case)
+    tt_scale = case[-1]
     first = cp._paper_initial_design(f)
     Tt = float(round(first.transmission_slots * tt_scale)) if first is not None else 500.0
     Ts = cp._sensing_times(f, Tt)
@@ -62,12 +69,8 @@ def test_a_flights_scalar_figures_are_the_vector_functions(make_scenario, case) 
     # delivery_offset_scalar, the scalar G_avg) and the sensing step on the
     # geometry's stored ln(1 - p): the same numbers, bit for bit, as the
     # documented vector functions.
-    r, a, sx, sy, sz, t, gfrac, p_th, _ = case
-    sc = make_scenario([(r * np.cos(a), r * np.sin(a))], timing__horizon_slots=30_000,
-                       sensing__p_th=p_th)
-    assume(np.linalg.norm(np.array([sx, sy, sz]) - sc.bs_position_m) > sc.bs.min_separation_m)
-    cache = TransmissionCache()
-    f = SensingFlight.of(sc, 0, np.array([sx, sy, sz]), t, -gfrac * t, cache)
+    f, cache = _flight_of(make_scenario, case)
+    sc, (sx, sy, sz, t, gfrac, p_th) = f.scenario, case[2:8]
     assert not f.distance_m.flags.writeable and not f.attempts.flags.writeable
     # The geometry is the start point's, whatever the slot and the horizon.
     other = sc.with_overrides({"timing.horizon_slots": 40_000})
