@@ -431,22 +431,16 @@ def _scenarios(campaign: Campaign, store: CampaignStore, todo: list[int],
     stored = {p["point"]: p for p in store.points()}
     out: dict[int, Scenario] = {}
     with store.batch():  # one commit for the points' scenarios
-        _store_scenarios(campaign, store, todo, built, stored, out)
+        for i in todo:
+            try:
+                sc = built[i] if i in built else campaign.scenario_for(campaign.points[i])
+            except Exception as e:  # one bad point never stops the others
+                store.set_point(i, "failed", error=error_text(e))
+                continue
+            out[i] = sc
+            if stored[i]["status"] != "ok":
+                store.set_point(i, "ok", error=None, scenario=sc.to_dict())
     return out
-
-
-def _store_scenarios(campaign: Campaign, store: CampaignStore, todo: list[int],
-                     built: dict[int, Scenario], stored: dict[int, dict[str, Any]],
-                     out: dict[int, Scenario]) -> None:
-    for i in todo:
-        try:
-            sc = built[i] if i in built else campaign.scenario_for(campaign.points[i])
-        except Exception as e:  # one bad point never stops the others
-            store.set_point(i, "failed", error=error_text(e))
-            continue
-        out[i] = sc
-        if stored[i]["status"] != "ok":
-            store.set_point(i, "ok", error=None, scenario=sc.to_dict())
 
 
 def _orders_to_plan(campaign: Campaign) -> int:

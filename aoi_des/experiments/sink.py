@@ -140,9 +140,9 @@ class Pairing:
         self.members: dict[Hashable, list[Hashable]] = {}
         self.per_order: dict[Hashable, int | None] = {}
         self.progress: dict[tuple[Hashable, Hashable], int] = {}
-        self.live: set[tuple[Hashable, Hashable]] = set()
-        # The live pairs of each job (a campaign has thousands of jobs: a scan
-        # of every live pair per chunk would grow with their square).
+        # The live pairs of each job, in the order they were made (a campaign
+        # has thousands of jobs: a scan of every live pair per chunk would
+        # grow with their square).
         self._live_of: dict[Hashable, dict[tuple[Hashable, Hashable], None]] = {}
         #: Per job: the chunks of scores waiting, ``start -> (stop, scores, shift)``.
         self.waiting: dict[Hashable, dict[int, tuple[int, np.ndarray, float]]] = {}
@@ -157,7 +157,6 @@ class Pairing:
         for other in self.members.setdefault(group, []):
             pair = (other, key)
             self.progress[pair] = int((progress or {}).get(pair, 0))
-            self.live.add(pair)
             self._live_of.setdefault(other, {})[pair] = None
             self._live_of.setdefault(key, {})[pair] = None
         self.members[group].append(key)
@@ -168,7 +167,6 @@ class Pairing:
         return list(self._live_of.get(key, ()))
 
     def _drop(self, pair: tuple[Hashable, Hashable]) -> None:
-        self.live.discard(pair)
         for k in pair:
             self._live_of.get(k, {}).pop(pair, None)
 

@@ -234,16 +234,16 @@ class CampaignStore(RowTables, SummaryTables):
             if self.store._depth == 0:
                 self.store.con.execute("COMMIT" if et is None else "ROLLBACK")
 
-    def _tx(self) -> CampaignStore._Tx:
-        return CampaignStore._Tx(self)
-
     def batch(self) -> CampaignStore._Tx:
         """A context in which the writes are one transaction (one commit, one sync).
 
         For many small writes that belong together (the plans of one planning
-        task): all of them are stored, or none if the block raises.
+        task): all of them are stored, or none if the block raises. Every
+        write method opens one too, which inside a batch is part of it.
         """
         return CampaignStore._Tx(self)
+
+    _tx = batch
 
     # -- points and plans ---------------------------------------------------
     def insert_points(self, points: Iterable[Mapping[str, Any]], policies: Iterable[str]) -> None:

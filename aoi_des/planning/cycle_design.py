@@ -170,14 +170,15 @@ def _flight_geometry(scenario: Scenario, task: int, start_m: FloatArray) -> Flig
     pos = geo.positions_along_polyline(way, step * np.arange(kmax + 1))
     dist = geo.distance_m(pos, target)
     closest = np.minimum.accumulate(dist)
-    # ln(1 - p) of update_success_probability, element by element.
-    with np.errstate(divide="ignore", invalid="ignore"):
-        log_failure = np.log1p(-np.minimum(attempt_success_probability(dist, xi), 1.0))
-        closest_log_failure = np.log1p(-np.minimum(attempt_success_probability(closest, xi),
-                                                   1.0))
+
+    def log_failure(d: FloatArray) -> FloatArray:
+        # ln(1 - p) of update_success_probability, element by element.
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.log1p(-np.minimum(attempt_success_probability(d, xi), 1.0))
+
     out = FlightGeometry(pos, dist, kmax, closest,
-                         attempts_needed(dist, xi, scenario.sensing.p_th), log_failure,
-                         closest_log_failure)
+                         attempts_needed(dist, xi, scenario.sensing.p_th), log_failure(dist),
+                         log_failure(closest))
     for a in out[:2] + out[3:]:
         a.flags.writeable = False
     return out
