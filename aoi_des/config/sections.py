@@ -582,6 +582,9 @@ PAPER_SYMBOLS: dict[str, tuple[str, str]] = {
     "h": ("bs.position_m", "the antenna height H is the third coordinate of bs.position_m"),
     "k": ("fleet.size", "K, the number of UAVs of a fleet (or its [[uavs]] tables)"),
     "m": ("fleet.subchannels", "M, the BS's uplink subchannels for the fleet"),
+    # The BS's subchannels are set in [fleet], beside the access model that uses them.
+    "subchannels": ("fleet.subchannels", "M, the BS's uplink subchannels, is set with the "
+                                         "fleet's access model"),
 }
 
 SECTIONS: dict[str, type] = {

@@ -101,6 +101,7 @@ References
 
 from __future__ import annotations
 
+import math
 from collections.abc import Generator as PyGenerator
 from typing import TYPE_CHECKING, Any
 
@@ -125,8 +126,8 @@ from aoi_des.planning.feedback import (
     Knowledge,
     OpenLoop,
     Policy,
-    Verdict,
     start_offset_m,
+    verdict,
 )
 from aoi_des.planning.schedule import check_plan
 
@@ -134,7 +135,8 @@ if TYPE_CHECKING:
     from aoi_des.planning.schedule import Cycle, Plan
 
 __all__ = ["GRANT_PRIORITY", "HORIZON_PRIORITY", "SAMPLE_PRIORITY", "AgeMonitor", "At", "Uav",
-           "run_to_horizon", "sample_ages", "sense", "sense_tilted", "simulate_replication"]
+           "release", "run_to_horizon", "sample_ages", "sense", "sense_tilted",
+           "simulate_replication"]
 
 GRANT_PRIORITY = simpy.events.EventPriority(2)
 """SimPy priority of a fleet's subchannel grants (:mod:`aoi_des.engines.fleet`): after
@@ -263,6 +265,24 @@ def run_to_horizon(env: simpy.Environment, horizon: int) -> None:
     step = env.step
     while end.callbacks is not None:
         step()
+
+
+def release(env: simpy.Environment, uavs: list[Uav]) -> None:
+    """Let a replication's SimPy objects go as soon as it ends (after :func:`run_to_horizon`).
+
+    Drops the events still scheduled after the horizon (SimPy keeps them in
+    ``Environment._queue``) and stops every UAV's process (:meth:`Uav.stop`).
+    A finished replication's environment, its events and its suspended
+    processes reference one another; without this, each replication's
+    objects wait for the cycle collector (a few percent of a fleet's
+    replication, in collections that walk them all), while now they are
+    freed when the caller drops them, but for the environment itself (a
+    cycle of its own, as SimPy binds its event classes to it). Nothing of
+    the replication may run after it.
+    """
+    env._queue.clear()
+    for u in uavs:
+        u.stop()
 
 
 def sample_ages(env: simpy.Environment, monitor: AgeMonitor, out: NDArray[np.int64]
@@ -394,11 +414,26 @@ class Uav:
         self.log_weight = 0.0
         #: The log likelihood ratio of each executed cycle, in order (importance sampling).
         self.log_terms: list[float] = []
-        #: (cycle index, success) of the upload in progress, if any.
+        #: (cycle index, success) of the upload in progress, if any (kept with a trace only).
         self.uploading: tuple[int, bool] | None = None
         #: The cycles executed, in order.
         self.cycles: list[Cycle] = []
-        self.process = env.process(self.run())
+        self._steps = self.run()
+        self.process = env.process(self._steps)
+
+    def stop(self) -> None:
+        """End the process after the horizon: close its generator, leave the event it waits on.
+
+        A suspended process and the event it waits on reference each other
+        (the event's callback is the process), and its generator's frame
+        references the UAV, which references the process: without this, a
+        replication's processes and their events are freed by the cycle
+        collector, not as soon as the replication ends.
+        """
+        self._steps.close()
+        target = self.process.target
+        if target is not None and target.callbacks is not None:
+            target.callbacks.clear()
 
     def _note(self, kind: str, c: Cycle, i: int, value: Any = None) -> None:
         if self.log is not None:
@@ -435,17 +470,17 @@ class Uav:
         env, mon, log, tilt, rng = self.env, self.monitor, self.log, self.tilt, self.rng
         access, link, policy = self.access, self.link, self.policy
         member, first = self.member, self.first_index
-        timeout, cycles = env.timeout, self.cycles
+        timeout, cycles, peek = env.timeout, self.cycles, env.peek
         sc = self.plan.scenario
         T = sc.horizon_slots
         t0 = sc.sensing.attempt_slots
-        position = np.asarray(sc.uav.start_m, dtype=float)
         delay, last_task, step, i = 0, -1, -1, 0
         closed = bool(policy.closed_loop)
-        # An open-loop plan's decision is its next cycle whatever the state: the state and
-        # the verdicts, which nothing else reads, are not built for it.
+        # An open-loop plan's decision is its next cycle whatever the state: the state, the
+        # verdicts and the position, which nothing else reads, are not built for it.
         planned = policy.plan.cycles if type(policy) is OpenLoop else None
         know = Knowledge(sc) if planned is None else None
+        position = np.asarray(sc.uav.start_m, dtype=float) if planned is None else None
         # The mean link's upload (MeanLink.upload) is its planned d - g slots: one timeout.
         mean = type(link) is MeanLink
         draw = rng.random
@@ -457,13 +492,22 @@ class Uav:
                     return
                 c, step = planned[i], i
             else:
-                assert know is not None
+                assert know is not None and position is not None
                 decision = policy.decide(know.state(now, i, position, last_task, step))
                 if decision is None:
                     return
                 c, step = decision
             if closed and c.start_slot < T:
-                self._check_origin(c, i, now, position)
+                assert position is not None
+                # start_offset_m on floats (the same distance): its numpy
+                # reading costs more than the rest of the decision epoch.
+                try:
+                    here = c.start_slot == now and math.dist(
+                        c.positions_m[0].tolist(), position.tolist()) <= POSITION_TOLERANCE_M
+                except (AttributeError, IndexError, TypeError, ValueError):
+                    here = False  # not a (K, 3) array: the check below says why
+                if not here:
+                    self._check_origin(c, i, now, position)
             wait = c.start_slot + delay - now
             if wait > 0:
                 yield timeout(wait)
@@ -502,14 +546,14 @@ class Uav:
                 self.log_terms.append(term)
                 self.log_weight += term
                 now = int(env.now)
-            if env.peek() == now:
+            if peek() == now:
                 yield timeout(0)  # behind the events due now, as a sub-process's end
             g = now
             mon.attempted += 1
             mon.successful += success
             if log is not None:
                 self._note("generate", c, i, success)
-            self.uploading = (i, success)
+                self.uploading = (i, success)
             channel = None
             if access is not None:
                 # Hover where the sensing ended until the BS grants a subchannel.
@@ -522,18 +566,18 @@ class Uav:
             else:
                 yield from link.upload(c, i, log)
                 now = int(env.now)
-            if env.peek() == now:
+            if peek() == now:
                 yield timeout(0)  # behind the events due now, as a sub-process's end
             if channel is not None:
                 access.release(channel, member, c, first + i)
-            self.uploading = None
             d = now
             if success:
                 mon.delivered += 1
                 mon.receive(c.task, g, d)
             if know is not None:
-                know.deliver(Verdict(i, c.task, g, d, bool(success)), c.success_probability)
+                know.deliver(verdict(i, c.task, g, d, bool(success)), c.success_probability)
             if log is not None:
+                self.uploading = None
                 self._note("deliver", c, i, success)
             # The rest of the planned flight: the next epoch is its end.
             wait = c.delivery_slot + delay - d
@@ -641,6 +685,7 @@ def simulate_replication(
     if isinstance(tables, LazyTables):
         tables.cycles = uav.cycles
     run_to_horizon(env, T)
+    release(env, [uav])
     if log is not None and uav.uploading is not None:
         i, ok = uav.uploading
         log.append(TraceEvent(T, "lost", uav.cycles[i].task, i, ok))

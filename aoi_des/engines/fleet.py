@@ -33,17 +33,25 @@ and the subchannel recomputes its transmitters' bits under their mutual
 interference whenever one starts or completes, scheduling the next
 completion; under the ``mean`` link this executes
 :func:`~aoi_des.planning.fleet.shared_timeline` bit for bit (the same
-:class:`~aoi_des.planning.fleet.SharedSubchannel` arithmetic). The block-fading
-links are refused there: interference between faded links (each UAV's
-block state weighting the others' powers) is not modelled. With
-``M >= K`` no subchannel is shared and every link model runs.
+:class:`~aoi_des.planning.fleet.SharedSubchannel` arithmetic). Under the
+block-fading links a :class:`FadedSharedUplink` does the same with each
+UAV's received power its own faded SNR (its own block state, LoS/NLoS and
+shadowing of its own path at its own position): ``SINR_k = snr_k / (1 +
+sum_j snr_j)`` over the others on its subchannel, the threshold applied to
+the SINR; the blocks are aligned in time for all UAVs, so the subchannel
+also recomputes at every block boundary while one of its UAVs transmits.
+Uploads that never overlap on a subchannel are delivered as under the
+dedicated link, bit for bit. With ``M >= K`` no subchannel is shared and
+every link model runs as under ``dedicated``.
 
 Random numbers: UAV ``k`` reads the sensing uniforms of its segment of the
 replication's stream (``Plan.draw_starts`` of its first cycle; under
 importance sampling, one uniform per executed cycle of the plan, in plan
 order); the stochastic links of all UAVs read the replication's one
 channel stream, in the order of the events (each UAV has its own block
-state, since the LoS state is that of its own path).
+state, since the LoS state is that of its own path; on shared subchannels
+the states are drawn in the subchannels' updates, in the order
+:class:`FadedSharedUplink` gives).
 
 Closed-loop policies (:func:`closed_loop_members`, ``policy`` of
 :func:`simulate_fleet_replication`): every UAV runs the policy over its own
@@ -71,6 +79,7 @@ trace names the UAV through the task, ``scenario.task_uavs``).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import heapq
 import itertools
 from collections.abc import Callable
@@ -80,12 +89,21 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 import simpy
 
+from aoi_des.config.link import BITS_SLACK, slot_bits
 from aoi_des.engines import des
 from aoi_des.engines.importance import PolicyTilt, Tilt
-from aoi_des.engines.links import LINK_MODELS, CycleChannel, LazyTables, channel_tables, make_link
+from aoi_des.engines.links import (
+    LINK_MODELS,
+    CycleChannel,
+    LazyTables,
+    channel_tables,
+    draw_block_state,
+    make_link,
+)
 from aoi_des.engines.records import ReplicationResult, Trace, TraceEvent
 from aoi_des.engines.streams import SensingStream
 from aoi_des.errors import SimulationError, choice_error
+from aoi_des.model.radio import db_to_linear, linear_to_db
 from aoi_des.planning.fleet import SharedSubchannel, Transmission, UploadPath, upload_path
 from aoi_des.planning.schedule import Plan, check_plan
 
@@ -94,8 +112,8 @@ if TYPE_CHECKING:
     from aoi_des.planning.closed_loop import FleetPolicy, MemberPolicy
     from aoi_des.planning.schedule import Cycle
 
-__all__ = ["Member", "SharedLink", "SharedUplink", "Uplink", "closed_loop_members",
-           "fleet_members", "simulate_fleet_replication"]
+__all__ = ["FadedSharedLink", "FadedSharedUplink", "Member", "SharedLink", "SharedUplink",
+           "Uplink", "closed_loop_members", "fleet_members", "simulate_fleet_replication"]
 
 
 class _Request(NamedTuple):
@@ -106,6 +124,10 @@ class _Request(NamedTuple):
     tx_slots: int       # the planned transmission phase d - g [slots]
     gain: float         # P (g - g_prev): AoI reduction per remaining slot
     event: simpy.Event
+
+
+#: ``_Request(*fields)`` without the Python-level ``__new__`` of a NamedTuple: one C call.
+_new_request: Callable[[tuple[Any, ...]], _Request] = functools.partial(tuple.__new__, _Request)
 
 
 class Uplink:
@@ -159,12 +181,15 @@ class Uplink:
         prev = last.get(task, -self.initial_age)
         last[task] = now
         ev = env.event()
-        req = _Request(now, uav, index, task, cycle.delivery_slot - cycle.generation_slot,
-                       cycle.success_probability * (now - prev), ev)
-        if self._fcfs:  # a _Request compares as its (asked, uav, ...): the rule's order
-            heapq.heappush(self.waiting, req)
+        if self._fcfs:
+            # A _Request compares as its (asked, uav, ...): the rule's order; a UAV asks
+            # once at a time, so no two requests tie on (asked, uav) and the fields after
+            # them, which only the age rule ranks by, are never compared.
+            heapq.heappush(self.waiting, _new_request((now, uav, index, task, 0, 0.0, ev)))
         else:
-            self.waiting.append(req)
+            self.waiting.append(_new_request((
+                now, uav, index, task, cycle.delivery_slot - cycle.generation_slot,
+                cycle.success_probability * (now - prev), ev)))
         if self.log is not None:
             self.log.append(TraceEvent(now, "wait", task, index, uav))
         if not self._granting and self.free:
@@ -191,8 +216,9 @@ class Uplink:
 
     def _grant(self, _: simpy.Event) -> None:
         self._granting = False
-        now = int(self.env.now)
-        waiting, free, log = self.waiting, self.free, self.log
+        env = self.env
+        now = int(env.now)
+        waiting, free, log, schedule = self.waiting, self.free, self.log, env.schedule
         while waiting and free:
             if self._fcfs:  # the first to ask (the lowest UAV index among equals)
                 req = heapq.heappop(waiting)
@@ -205,10 +231,56 @@ class Uplink:
                 self.peak_busy = self.busy
             if log is not None:
                 log.append(TraceEvent(now, "grant", req.task, req.cycle, (req.uav, channel)))
-            req.event.succeed(channel)
+            # req.event.succeed(channel), inlined (the event is new: never triggered).
+            ev = req.event
+            ev._ok = True
+            ev._value = channel
+            schedule(ev)
 
 
-class SharedUplink:
+class _SubchannelUpdates:
+    """When the shared subchannels are updated: at most once per instant, and at the next event.
+
+    The scheduling that :class:`SharedUplink` and :class:`FadedSharedUplink`
+    share: :meth:`_request` asks for one update of a subchannel at the
+    present instant, at :data:`~aoi_des.engines.des.GRANT_PRIORITY`;
+    :meth:`_wake` schedules the update a subchannel's own state asks for
+    next (its next completion, or a block boundary), which a change of its
+    transmitters since makes stale (the subchannel's version). A subclass
+    implements ``_update(ch)``, which raises the version.
+    """
+
+    def __init__(self, env: simpy.Environment, subchannels: int,
+                 log: list[TraceEvent] | None) -> None:
+        self.env = env
+        self.log = log
+        self.subchannels = int(subchannels)
+        self._version = [0] * self.subchannels
+        self._update_at = [-1] * self.subchannels
+        #: The most transmitters ever on one subchannel at once.
+        self.peak_sharing = 0
+
+    def _update(self, ch: int) -> None:
+        raise NotImplementedError
+
+    def _request(self, ch: int) -> None:
+        now = int(self.env.now)
+        if self._update_at[ch] != now:
+            self._update_at[ch] = now
+            des.At(self.env, 0, des.GRANT_PRIORITY).callbacks.append(
+                lambda _: self._update(ch))
+
+    def _wake(self, ch: int, delay: int) -> None:
+        version = self._version[ch]
+        des.At(self.env, delay, des.GRANT_PRIORITY).callbacks.append(
+            lambda _: self._tick(ch, version))
+
+    def _tick(self, ch: int, version: int) -> None:
+        if version == self._version[ch]:  # else the transmitters changed since
+            self._update(ch)
+
+
+class SharedUplink(_SubchannelUpdates):
     """The BS's ``M`` shared subchannels: rates that react to transmissions starting and ending.
 
     UAV ``k`` transmits on subchannel ``k mod M``
@@ -235,16 +307,10 @@ class SharedUplink:
 
     def __init__(self, env: simpy.Environment, scenario: Scenario, subchannels: int,
                  log: list[TraceEvent] | None = None) -> None:
-        self.env = env
-        self.log = log
-        self.subchannels = int(subchannels)
+        super().__init__(env, subchannels, log)
         self.channels = [SharedSubchannel(scenario) for _ in range(self.subchannels)]
         self._joining: list[list[Transmission]] = [[] for _ in range(self.subchannels)]
         self._events: dict[Transmission, simpy.Event] = {}  # an upload -> its delivery
-        self._version = [0] * self.subchannels
-        self._update_at = [-1] * self.subchannels
-        #: The most transmitters ever on one subchannel at once.
-        self.peak_sharing = 0
 
     def transmit(self, uav: int, path: UploadPath, index: int, task: int,
                  cycle: int) -> simpy.Event | None:
@@ -262,17 +328,6 @@ class SharedUplink:
         self._request(ch)
         return ev
 
-    def _request(self, ch: int) -> None:
-        now = int(self.env.now)
-        if self._update_at[ch] != now:
-            self._update_at[ch] = now
-            des.At(self.env, 0, des.GRANT_PRIORITY).callbacks.append(
-                lambda _: self._update(ch))
-
-    def _tick(self, ch: int, version: int) -> None:
-        if version == self._version[ch]:  # else the transmitters changed since
-            self._update(ch)
-
     def _update(self, ch: int) -> None:
         now = int(self.env.now)
         self._update_at[ch] = -1
@@ -286,9 +341,7 @@ class SharedUplink:
         nxt = channel.recompute(now)
         self._version[ch] += 1
         if nxt is not None:
-            version = self._version[ch]
-            des.At(self.env, nxt - now, des.GRANT_PRIORITY).callbacks.append(
-                lambda _: self._tick(ch, version))
+            self._wake(ch, nxt - now)
 
 
 class SharedLink:
@@ -317,6 +370,224 @@ class SharedLink:
                ) -> PyGenerator[simpy.events.Event, Any, None]:
         """Process that ends at the instant the upload's bits are complete."""
         ev = self.uplink.transmit(self.uav, self.paths[index], index, cycle.task,
+                                  self.first_index + index)
+        if ev is not None:
+            yield ev
+
+
+class _Faded:
+    """An upload in progress on a shared subchannel under a block-fading link."""
+
+    __slots__ = ("cycle", "event", "need", "sent", "start", "table", "task", "uav")
+
+    def __init__(self, uav: int, table: CycleChannel, start: int, need: float, task: int,
+                 cycle: int, event: simpy.Event) -> None:
+        self.uav = uav
+        self.table = table
+        self.start = start      # its generation instant, offset 0 of its table [slot]
+        self.need = need        # bits to send [bit]
+        self.sent = 0.0         # bits sent up to the subchannel's last update [bit]
+        self.task = task
+        self.cycle = cycle      # its cycle's index in the traced plan
+        self.event = event      # succeeds at its delivery
+
+
+class FadedSharedUplink(_SubchannelUpdates):
+    """The BS's ``M`` shared subchannels under a block-fading link (``los-nlos``, ``-shadowing``).
+
+    As :class:`SharedUplink`, UAV ``k`` transmits on subchannel ``k mod M``
+    from its generation until its bits are complete, every transmitter's
+    slots recomputed at :data:`~aoi_des.engines.des.GRANT_PRIORITY` when an
+    upload starts or completes; here also at every block boundary (blocks
+    of ``B = link.block_slots`` slots of the absolute time axis, aligned
+    for all UAVs) while one is active, since the block states, and with
+    them every transmitter's rate, change there: one event per block
+    boundary, as :class:`~aoi_des.engines.links.BlockFadingLink` sleeps to
+    a block's end.
+
+    Each UAV keeps its own block state (LoS/NLoS, and the shadowing ``X``
+    [dB] of its own path), drawn as the UAV's
+    :class:`~aoi_des.engines.links.BlockFadingLink` draws it: when an upload
+    of the UAV is active in a block it has no state for, with the LoS
+    probability at its position of that slot; the state is kept across its
+    uploads within a block. Its faded SNR in a slot is that of its table
+    (``CycleChannel``, the planned position of the slot) in its state,
+    minus ``X``; a slot it shares carries ``min(alone, slot_bits(SINR))``,
+    ``SINR = snr_k / (1 + sum_j snr_j)`` in linear power over the noise,
+    the sum over the others transmitting on its subchannel, each at its own
+    faded SNR (the arithmetic of
+    :func:`~aoi_des.planning.fleet.shared_bits`, with faded SNRs for the
+    mean ones); alone, it carries exactly the bits the UAV's
+    ``BlockFadingLink`` would, summed per block the same way, so uploads
+    that never overlap on a subchannel are delivered as under the
+    dedicated link.
+
+    Random numbers: the replication's one channel stream, in the order of
+    the updates (at an instant, the subchannels in the order their updates
+    were scheduled; on a subchannel, the transmitters entering a block
+    without a state draw in UAV order): the state uniform, then the
+    shadowing normal when used, as ``BlockFadingLink``.
+
+    Parameters
+    ----------
+    env : simpy.Environment
+    scenario : Scenario
+    subchannels : int
+        ``M``.
+    rng : numpy.random.Generator
+        The replication's channel stream.
+    shadowing : bool
+        ``los-nlos-shadowing`` when True.
+    log : list of TraceEvent, optional
+        Trace: ``"transmit"`` when an upload starts (value: (UAV, subchannel)),
+        ``"block"`` when a UAV's block state is drawn (value: (LoS, X [dB])).
+    """
+
+    def __init__(self, env: simpy.Environment, scenario: Scenario, subchannels: int,
+                 rng: np.random.Generator, shadowing: bool,
+                 log: list[TraceEvent] | None = None) -> None:
+        super().__init__(env, subchannels, log)
+        self.scenario = scenario
+        self.rng = rng
+        self.shadowing = shadowing
+        self.block_slots = scenario.link.block_slots
+        self._threshold_db = scenario.radio.snr_threshold_db
+        self._active: list[list[_Faded]] = [[] for _ in range(self.subchannels)]
+        self._joining: list[list[_Faded]] = [[] for _ in range(self.subchannels)]
+        self._since = [0] * self.subchannels
+        self._cum = [np.zeros((0, 0)) for _ in range(self.subchannels)]
+        self._done: list[list[bool]] = [[] for _ in range(self.subchannels)]
+        self._next_delivery: list[int | None] = [None] * self.subchannels
+        self._blocks: dict[int, tuple[int, bool, float]] = {}  # UAV -> (block, LoS, X)
+
+    def transmit(self, uav: int, table: CycleChannel, need: float, task: int,
+                 cycle: int) -> simpy.Event | None:
+        """Start an upload now; the event succeeds at its delivery (None: nothing to send)."""
+        if need <= 0.0:
+            return None
+        now = int(self.env.now)
+        ch = uav % self.subchannels
+        ev = self.env.event()
+        self._joining[ch].append(_Faded(uav, table, now, need, task, cycle, ev))
+        if self.log is not None:
+            self.log.append(TraceEvent(now, "transmit", task, cycle, (uav, ch)))
+        self._request(ch)
+        return ev
+
+    def _state(self, tx: _Faded, block: int, now: int) -> tuple[bool, float]:
+        """UAV ``tx.uav``'s state in ``block``, drawn if it has none (BlockFadingLink's draw)."""
+        st = self._blocks.get(tx.uav)
+        if st is None or st[0] != block:
+            tab = tx.table
+            p_los = float(tab.los_probability[min(now - tx.start, len(tab.los_probability) - 1)])
+            los, x = draw_block_state(self.rng, p_los, self.scenario, self.shadowing)
+            st = (block, los, x)
+            self._blocks[tx.uav] = st
+            if self.log is not None:
+                self.log.append(TraceEvent(now, "block", tx.task, tx.cycle, (los, x)))
+        return st[1], st[2]
+
+    def _update(self, ch: int) -> None:
+        now = int(self.env.now)
+        self._update_at[ch] = -1
+        active = self._active[ch]
+        # The slots sent since the last update, and the uploads complete now.
+        e = now - self._since[ch]
+        if e > 0 and active:
+            cum = self._cum[ch]
+            m = min(e, cum.shape[1])
+            complete = self._next_delivery[ch] == now
+            done = self._done[ch]
+            kept = []
+            for r, tx in enumerate(active):
+                if m:
+                    tx.sent = float(cum[r, m - 1])
+                if complete and done[r]:
+                    tx.event.succeed()
+                else:
+                    kept.append(tx)
+            active = kept
+        active.extend(self._joining[ch])
+        self._joining[ch].clear()
+        active.sort(key=lambda t: t.uav)
+        self._active[ch] = active
+        self._since[ch] = now
+        self.peak_sharing = max(self.peak_sharing, len(active))
+        self._version[ch] += 1
+        self._next_delivery[ch] = None
+        self._cum[ch] = np.zeros((0, 0))
+        self._done[ch] = []
+        if not active:
+            return
+        B = self.block_slots
+        block = now // B
+        n = (block + 1) * B - now  # to the block's end: the states stand until then
+        rows = []
+        snrs = []
+        for tx in active:
+            los, x = self._state(tx, block, now)
+            tab = tx.table
+            idx = np.minimum(np.arange(now - tx.start, now - tx.start + n),
+                             len(tab.los_probability) - 1)
+            snr = (tab.snr_los_db if los else tab.snr_nlos_db)[idx]
+            # Alone: BlockFadingLink's bits, expression for expression.
+            if x == 0.0:
+                bits = (tab.bits_los if los else tab.bits_nlos)[idx]
+            else:
+                snr = snr - x
+                bits = (slot_bits(self.scenario, snr) if np.any(snr >= self._threshold_db)
+                        else np.zeros(n))
+            rows.append(bits)
+            snrs.append(snr)
+        if len(active) > 1:
+            # SharedSubchannel's arithmetic (shared_bits) at the faded SNRs.
+            power = np.asarray(db_to_linear(np.stack(snrs)), dtype=float)
+            others = np.stack([power[np.arange(len(active)) != i].sum(axis=0)
+                               for i in range(len(active))])
+            sinr = np.asarray(linear_to_db(power / (1.0 + others)), dtype=float)
+            rows = list(np.minimum(np.stack(rows), slot_bits(self.scenario, sinr)))
+        cum = np.stack([tx.sent + np.cumsum(b) for tx, b in zip(active, rows, strict=True)])
+        reached = cum >= np.array([tx.need for tx in active])[:, None]
+        hit = reached.any(axis=1)
+        nxt = now + n
+        if hit.any():
+            first = np.where(hit, reached.argmax(axis=1), n)
+            k = int(first.min())
+            self._done[ch] = (first == k).tolist()
+            self._next_delivery[ch] = nxt = now + k + 1
+            cum = cum[:, :k + 1]
+        self._cum[ch] = cum
+        self._wake(ch, nxt - now)
+
+
+class FadedSharedLink:
+    """One UAV's BS link on a shared subchannel under a block-fading link.
+
+    Parameters
+    ----------
+    uplink : FadedSharedUplink
+    uav : int
+    tables : tuple of CycleChannel or LazyTables
+        Per cycle of the UAV (:func:`~aoi_des.engines.links.channel_tables`
+        of its plan, or a closed-loop UAV's :class:`~aoi_des.engines.links.LazyTables`).
+    first_index : int
+        Index of its first cycle in the traced plan.
+    """
+
+    def __init__(self, uplink: FadedSharedUplink, uav: int,
+                 tables: tuple[CycleChannel, ...] | LazyTables, first_index: int = 0) -> None:
+        self.uplink = uplink
+        self.uav = uav
+        self.tables = tables
+        self.first_index = first_index
+        self.name = "los-nlos-shadowing" if uplink.shadowing else "los-nlos"
+
+    def upload(self, cycle: Cycle, index: int, log: list[TraceEvent] | None = None
+               ) -> PyGenerator[simpy.events.Event, Any, None]:
+        """Process that ends at the instant the upload's bits are complete."""
+        # The bits BlockFadingLink sends (not the mean link's UploadPath.need_bits).
+        need = cycle.bits_required * (1.0 - BITS_SLACK)
+        ev = self.uplink.transmit(self.uav, self.tables[index], need, cycle.task,
                                   self.first_index + index)
         if ev is not None:
             yield ev
@@ -538,9 +809,8 @@ def simulate_fleet_replication(
                               "by a PolicyTilt (a rule for the cycles it picks), a fleet's "
                               "plan by the Tilt of its cycles")
     shares = _shares(plan.scenario)
-    if shares and link != "mean":
-        raise SimulationError("link", link, "UAVs sharing a subchannel (fleet.access = "
-                              "'shared') are modelled under the 'mean' link only")
+    if shares and link != "mean" and channel_rng is None:
+        raise SimulationError("channel_rng", None, f"link {link!r} needs a channel stream")
     if not checked:
         check_plan(plan, need_positions=link != "mean")
     if members is None:
@@ -558,7 +828,12 @@ def simulate_fleet_replication(
     # dedicated, or shared with a subchannel per UAV: no upload ever waits or shares.
     M = sc.fleet.subchannels if sc.fleet.access == "queue" else sc.n_uavs
     uplink = Uplink(env, M, sc.fleet.bs_rule, T, sc.timing.initial_age_slots, log)
-    shared = SharedUplink(env, sc, sc.fleet.subchannels, log) if shares else None
+    shared: SharedUplink | FadedSharedUplink | None = None
+    if shares and link == "mean":
+        shared = SharedUplink(env, sc, sc.fleet.subchannels, log)
+    elif shares and channel_rng is not None:
+        shared = FadedSharedUplink(env, sc, sc.fleet.subchannels, channel_rng,
+                                   link == "los-nlos-shadowing", log)
     replication = getattr(sensing_rng, "replication", None)
     if closed:
         uavs = _closed_loop_uavs(env, sc, members, link, sensing_rng, channel_rng, monitor,
@@ -571,11 +846,16 @@ def simulate_fleet_replication(
         uavs = []
         for m in members:
             start = m.tilt_start if tilt is not None else m.draw_start
-            if shared is not None:
+            if isinstance(shared, FadedSharedUplink):
+                if m.tables is None:
+                    raise SimulationError("members", "fleet_members(plan)", "were built for "
+                                          "another link: build them for this link")
+                bs_link: Any = FadedSharedLink(shared, m.uav, m.tables, m.first_index)
+            elif shared is not None:
                 if m.paths is None:
                     raise SimulationError("members", "fleet_members(plan)", "were built for "
                                           "another access model: build them for this plan")
-                bs_link: Any = SharedLink(shared, m.uav, m.paths, m.first_index)
+                bs_link = SharedLink(shared, m.uav, m.paths, m.first_index)
             else:
                 bs_link = make_link(link, env, m.plan, channel_rng, m.tables)
             uavs.append(des.Uav(env, m.plan, bs_link, monitor, _Segment(values, start), log,
@@ -584,6 +864,7 @@ def simulate_fleet_replication(
                                 None, replication, access=None if shared else uplink,
                                 member=m.uav, first_index=m.first_index))
     des.run_to_horizon(env, T)
+    des.release(env, uavs)
     if log is not None:
         for u in uavs:
             if u.uploading is not None:
@@ -604,7 +885,7 @@ def _closed_loop_uavs(env: simpy.Environment, sc: Scenario, members: tuple[Membe
                       channel_rng: np.random.Generator | None, monitor: des.AgeMonitor,
                       log: list[TraceEvent] | None, tilt: Tilt | PolicyTilt | None,
                       replication: int | None, uplink: Uplink | None,
-                      shared: SharedUplink | None) -> list[des.Uav]:
+                      shared: SharedUplink | FadedSharedUplink | None) -> list[des.Uav]:
     """The processes of a closed-loop fleet: each UAV asks its policy for every cycle.
 
     A UAV's link is built for the cycles it executes as it executes them
@@ -615,9 +896,11 @@ def _closed_loop_uavs(env: simpy.Environment, sc: Scenario, members: tuple[Membe
     uavs = []
     for m in members:
         tables = LazyTables(m.plan.scenario) if link != "mean" else None
-        lazy_paths = _LazyPaths(sc) if shared is not None else None
-        if lazy_paths is not None and shared is not None:
-            bs_link: Any = SharedLink(shared, m.uav, lazy_paths, 0)  # type: ignore[arg-type]
+        lazy_paths = _LazyPaths(sc) if isinstance(shared, SharedUplink) else None
+        if isinstance(shared, FadedSharedUplink) and tables is not None:
+            bs_link: Any = FadedSharedLink(shared, m.uav, tables, 0)
+        elif lazy_paths is not None and isinstance(shared, SharedUplink):
+            bs_link = SharedLink(shared, m.uav, lazy_paths, 0)  # type: ignore[arg-type]
         else:
             bs_link = make_link(link, env, m.plan, channel_rng, tables)
         u = des.Uav(env, m.plan, bs_link, monitor, _Strided(draws, m.uav, len(members)), log,

@@ -55,7 +55,7 @@ if TYPE_CHECKING:
     from aoi_des.planning.schedule import Cycle, Plan
 
 __all__ = ["LINK_MODELS", "BlockFadingLink", "CycleChannel", "LazyTables", "MeanLink",
-           "channel_tables", "cycle_channel", "make_link"]
+           "channel_tables", "cycle_channel", "draw_block_state", "make_link"]
 
 LINK_MODELS = ("mean", "los-nlos", "los-nlos-shadowing")
 """Link models of the BS link (see the module docstring)."""
@@ -152,6 +152,25 @@ class LazyTables:
         return hit[1]
 
 
+def draw_block_state(rng: np.random.Generator, p_los: float, scenario: Scenario,
+                     shadowing: bool) -> tuple[bool, float]:
+    """One block's link state: LoS with probability ``p_los``, and its shadowing ``X`` [dB].
+
+    Reads the channel stream ``rng``: one uniform (LoS when below ``p_los``),
+    then, with ``shadowing``, one standard normal scaled by
+    ``link.shadowing_los_db`` or ``link.shadowing_nlos_db``; ``X = 0``
+    without. The one draw of every block-fading link (one UAV's, or each
+    UAV's on a shared subchannel), so that they read the stream alike.
+    """
+    los = bool(rng.random() < p_los)
+    x = 0.0
+    if shadowing:
+        lk = scenario.link
+        sigma = lk.shadowing_los_db if los else lk.shadowing_nlos_db
+        x = float(sigma * rng.standard_normal())
+    return los, x
+
+
 class BlockFadingLink:
     """LoS/NLoS block fading, optionally with log-normal shadowing per block.
 
@@ -186,12 +205,7 @@ class BlockFadingLink:
     def _state(self, block: int, p_los: float, cycle: Cycle, index: int,
                log: list[TraceEvent] | None) -> tuple[bool, float]:
         if self._block is None or self._block[0] != block:
-            los = bool(self.rng.random() < p_los)
-            x = 0.0
-            if self.shadowing:
-                lk = self.scenario.link
-                sigma = lk.shadowing_los_db if los else lk.shadowing_nlos_db
-                x = float(sigma * self.rng.standard_normal())
+            los, x = draw_block_state(self.rng, p_los, self.scenario, self.shadowing)
             self._block = (block, los, x)
             if log is not None:
                 log.append(TraceEvent(int(self.env.now), "block", cycle.task, index, (los, x)))

@@ -158,6 +158,14 @@ def test_override_of_the_whole_task_list(paper: Scenario) -> None:
         paper.with_overrides({"tasks": [{"positon_m": [1.0, 2.0]}]})
 
 
+def test_the_bs_subchannels_point_to_the_fleet_section() -> None:
+    # The paper's wording puts the subchannels at the BS; the key is in [fleet].
+    with pytest.raises(UnknownKeyError, match=r"^bs\.subchannels: unknown key; did you mean "
+                                              r"'fleet\.subchannels'\?"):
+        load_scenario("paper", {"bs.subchannels": 2})
+    assert load_scenario("paper", {"fleet.subchannels": 2}).fleet.subchannels == 2
+
+
 def test_misspelt_section_in_override_suggests_a_full_key() -> None:
     with pytest.raises(UnknownKeyError, match=r"did you mean 'sensing\.p_th'"):
         load_scenario("paper", {"sensig.p_th": 0.9})

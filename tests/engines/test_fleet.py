@@ -19,6 +19,7 @@ Kinds, as named in STYLE.md:
 
 from __future__ import annotations
 
+import gc
 import math
 from typing import Any
 
@@ -204,6 +205,25 @@ def test_the_simpy_model_grants_what_the_timeline_precomputes() -> None:
                   for i, (c, u) in enumerate(zip(p.cycles, p.uavs, strict=True))
                   if c.generation_slot + _wait(p, i) <= T)
     assert got == want
+
+
+def test_a_replication_is_freed_when_it_returns_not_by_the_cycle_collector() -> None:
+    """des.release: only the environment's own cycle (SimPy binds its event classes to it)."""
+    p = aoi_des.plan(fleet(3, 1), "dp")
+    for link in ("mean", "los-nlos"):
+        members = fleet_members(p, link)
+        simulate_fleet_replication(p, sensing_stream(0, 0), channel_stream(0, 0), link=link,
+                                   members=members)
+        gc.collect()
+        gc.disable()
+        try:
+            res = simulate_fleet_replication(p, sensing_stream(0, 1), channel_stream(0, 1),
+                                             link=link, members=members)
+            left = gc.collect()
+        finally:
+            gc.enable()
+        assert res.attempted > 0
+        assert left <= 16, link  # 8 with simpy 4.1: the environment and its bound classes
 
 
 def _wait(p: aoi_des.Plan, i: int) -> int:

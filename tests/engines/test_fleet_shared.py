@@ -376,11 +376,14 @@ def test_uploads_start_at_their_generation_on_their_subchannel_in_every_replicat
         assert 0 <= res.delivered <= res.successful <= res.attempted
 
 
-def test_stochastic_links_on_a_shared_subchannel_are_refused() -> None:
+def test_stochastic_links_on_a_shared_subchannel_need_a_channel_stream() -> None:
     p = near_far_plan()
-    with pytest.raises(SimulationError, match=r"link = 'los-nlos'.*'shared'.*'mean' link"):
-        simulate_fleet_replication(p, sensing_stream(0, 0), channel_stream(0, 0),
-                                   link="los-nlos")
+    with pytest.raises(SimulationError, match=r"channel_rng.*'los-nlos' needs a channel"):
+        simulate_fleet_replication(p, sensing_stream(0, 0), link="los-nlos")
+    # The faded model itself: tests/engines/test_fleet_shared_fading.py.
+    res = simulate_fleet_replication(p, sensing_stream(0, 0), channel_stream(0, 0),
+                                     link="los-nlos", members=fleet_members(p, "los-nlos"))
+    assert res.attempted >= 1
     # With a subchannel per UAV nothing is shared: every link model runs.
     q = fleet_plan(2, 2)
     link = "los-nlos-shadowing"
