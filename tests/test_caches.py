@@ -37,7 +37,8 @@ def test_the_registry_lists_every_module_cache_and_empties_them() -> None:
     names = {c.name for c in caches.caches()}
     assert {"config.scenario.best_snr", "engines.kinds.designs", "engines.pool.plans",
             "engines.pool.order_caches", "engines.streams.blocks",
-            "planning.closed_loop.rolling_dp", "planning.designs.exact",
+            "planning.closed_loop.rolling_dp", "planning.closed_loop.cycles",
+            "planning.designs.exact",
             "planning.designs.flights", "experiments.provenance.source_hash"} <= names
     aoi_des.load_scenario("paper")  # fills the best-SNR cache
     assert caches.cache("config.scenario.best_snr").__len__() >= 1

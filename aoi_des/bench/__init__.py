@@ -32,7 +32,8 @@ The sixteen measurements (names as in the output), each described in its module:
   workers, against 0.95 of the ceiling) and ``parallel_ceiling`` (the same
   work in one process / in two independent processes, half each, without
   joblib), timed together;
-* :mod:`aoi_des.bench.memory`: ``memory_per_replication`` (marginal peak RSS);
+* :mod:`aoi_des.bench.memory`: ``memory_per_replication`` (marginal peak RSS over the
+  result table's own bytes);
 * :mod:`aoi_des.bench.planner`: ``planner`` (planning time / target) and
   ``scalar_transmission`` (the transmission flight, vectorised / scalar);
 * :mod:`aoi_des.bench.fleet`: a fleet of 10 UAVs, 50 tasks, 3 subchannels:

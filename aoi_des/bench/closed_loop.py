@@ -9,13 +9,15 @@
     used). The cycle designs are built once, untimed (their build time is
     in the record). Each sample runs the next ``R`` replication indices
     (the same for every side), so that the process caches -- rolling-dp's
-    memoized DP solutions, the end-of-horizon designs -- serve what they
-    would serve in a long run (the histories that replications share) and
-    no more; they are emptied before the measurement and after it.
+    memoized DP solutions, the policies' shifted cycles, the end-of-horizon
+    designs -- serve what they would serve in a long run (the histories
+    that replications share) and no more; they are emptied before the
+    measurement and after it.
     The record's ratio is the slowest policy's; ``policies`` holds every
     policy's time and ratio. Target: the slowest at most :data:`TARGET`
-    times open-loop SimPy (thousands of replications of every policy in
-    minutes on two cores). The quick run uses the short horizon of
+    times open-loop SimPy (a closed-loop study costs about what an
+    open-loop one does; the first target, 100x, was thousands of
+    replications of every policy in minutes). The quick run uses the short horizon of
     ``Sizes.paper_horizon``.
 """
 
@@ -42,11 +44,13 @@ __all__ = ["P_TH", "TARGET", "clear_process_caches", "closed_loop_cost"]
 #: Sensing threshold of the measurement.
 P_TH = 0.9
 #: Most the slowest closed-loop policy may cost per replication, in open-loop SimPy replications.
-TARGET = 100.0
+TARGET = 2.0
 
 
-#: The closed-loop process caches (:mod:`aoi_des.caches`): rolling-dp's memo, exact designs.
-CLOSED_LOOP_CACHES = ("planning.closed_loop.rolling_dp", "planning.designs.exact")
+#: The closed-loop process caches (:mod:`aoi_des.caches`): rolling-dp's memo, the policies'
+#: shifted cycles, exact designs.
+CLOSED_LOOP_CACHES = ("planning.closed_loop.rolling_dp", "planning.closed_loop.cycles",
+                      "planning.designs.exact")
 
 
 def clear_process_caches() -> None:

@@ -36,7 +36,11 @@ class Sizes:
     busy_loop_s : float
         Duration of one raw-scaling busy loop alone [s].
     memory_vectorized, memory_des : tuple of int
-        (small, large) replication counts of ``memory_per_replication``.
+        (small, large) replication counts of ``memory_per_replication``. The
+        small SimPy count is past the replications whose sensing blocks the
+        process keeps (``4 x 1024``: 1.5 MiB of uniforms on the paper plan),
+        so that the bounded cache is in the fixed baseline, not in the
+        growth per replication.
     closed_loop_replications : int
         SimPy replications per sample of ``closed_loop`` (each policy and the dp plan).
     importance_naive_replications, importance_replications : int
@@ -93,7 +97,7 @@ FULL = Sizes(
     repeats=5, engine_replications=500, reference_replications=3, check_replications=5,
     vectorized_replications=100_000, des_replications=500, per_generator_replications=2000,
     parallel_work_s=20.0, busy_loop_s=1.0,
-    memory_vectorized=(10_000, 1_000_000), memory_des=(1_000, 100_000),
+    memory_vectorized=(10_000, 1_000_000), memory_des=(10_000, 100_000),
     importance_naive_replications=100_000, importance_replications=10_000,
     randomized_replications=2000, closed_loop_replications=300, paper_horizon=None,
     paper_tasks=None, large_tasks=20, large_horizon=100_000, transmission_scalar_runs=100,

@@ -61,9 +61,10 @@ def _planner_lines(m: dict[str, Any]) -> list[str]:
 
 def _memory_lines(m: dict[str, Any]) -> list[str]:
     return [f"  {s['label']}: {s['peak_rss_small_bytes'] / 2**20:.1f} -> "
-            f"{s['peak_rss_large_bytes'] / 2**20:.1f} MiB; result table "
-            f"{s['result_table_bytes_per_replication']:.0f} bytes/replication"
-            for s in (m["a"], m["b"])]
+            f"{s['peak_rss_large_bytes'] / 2**20:.1f} MiB, "
+            f"{s['bytes_per_replication']:.1f} bytes/replication; result table "
+            f"{s['result_table_bytes_per_replication']:.0f} bytes/replication "
+            f"({s['ratio_to_record']:.3g}x)" for s in (m["a"], m["b"])]
 
 
 def _transmission_lines(m: dict[str, Any]) -> list[str]:

@@ -527,7 +527,9 @@ def _best_snr_search(scenario: Scenario, r_max: float) -> tuple[float, np.ndarra
         j = int(np.argmax(s2))
         if s2[j] > best:
             best, best_p = float(s2[j]), fine[j]
-    return best, best_p
+    # A copy, not a row of the grid: the cache keeps the result, and a view
+    # would keep its whole candidate grid (about 2 MB) alive with it.
+    return best, best_p.copy()
 
 
 def validate_scenario(sc: Scenario, check_reachability: bool = True) -> None:

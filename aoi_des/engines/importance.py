@@ -201,6 +201,8 @@ def _factor(q: NDArray[np.float64], target: float, cap: float) -> float:
     lo, hi = 0.0, math.log(cap / float(q.min()))
     for _ in range(200):
         mid = 0.5 * (lo + hi)
+        if not lo < mid < hi:
+            break  # the bracket is two neighbouring floats: no further step changes it
         if float(np.minimum(cap, math.exp(mid) * q).sum()) < target:
             lo = mid
         else:

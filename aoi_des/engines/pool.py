@@ -35,6 +35,8 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from aoi_des.caches import LruCache
 from aoi_des.config.scenario import Scenario
 from aoi_des.engines.chunk import ChunkResult
@@ -239,11 +241,14 @@ def _planned(pool: OrderPool, k: int, given: Plan | None = None
         order_cache=_order_cache(pool))
     work = PlanWork.of(p, pool.engine, pool.link, pool.policy)
     base = all_success(work.compiled) if pool.link == "mean" else None
+    # The totals are the sums of the per-task expectations (as expected_total_aoi sums them).
+    exact_task = expected_total_aoi(p, "exact", per_task=True)
+    approx_task = expected_total_aoi(p, "approx", per_task=True)
     info = OrderInfo(
         order=k, tasks=tuple(c.task for c in p.cycles),
-        exact=float(expected_total_aoi(p, "exact")), approx=float(expected_total_aoi(p, "approx")),
-        exact_task=tuple(float(x) for x in expected_total_aoi(p, "exact", per_task=True)),
-        approx_task=tuple(float(x) for x in expected_total_aoi(p, "approx", per_task=True)),
+        exact=float(np.sum(exact_task)), approx=float(np.sum(approx_task)),
+        exact_task=tuple(float(x) for x in exact_task),
+        approx_task=tuple(float(x) for x in approx_task),
         baseline=None if base is None else float(base.total_aoi[0]),
         task_baseline=None if base is None else tuple(float(x) for x in base.task_aoi[0]))
     return _PLANS.put(key, (p, work, info))

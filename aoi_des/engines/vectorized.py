@@ -54,6 +54,7 @@ from aoi_des.engines import streams
 from aoi_des.engines.importance import DEFAULT_TARGET, Tilt, choose_tilt, failure_probabilities
 from aoi_des.errors import SimulationError
 from aoi_des.model.arrays import IntArray
+from aoi_des.model.jit import kernel
 from aoi_des.planning.schedule import check_plan
 
 if TYPE_CHECKING:
@@ -226,26 +227,44 @@ PASS_DRAWS = 2**18
 def _group_tables(generation: IntArray, delivery: IntArray, horizon: int
                   ) -> tuple[IntArray, IntArray, IntArray, IntArray, IntArray, NDArray[np.bool_]]:
     """(A, W, PI, DF, GL, nonzero) of one group (the comment above), over its 256 patterns."""
-    T = horizon
-    x = np.arange(256)
-    G = np.zeros(256, dtype=np.int64)
-    first = np.ones(256, dtype=bool)
+    A, W, PI, DF, G = _group_tables_kernel(np.ascontiguousarray(generation, dtype=np.int64),
+                                           np.ascontiguousarray(delivery, dtype=np.int64),
+                                           int(horizon), int(_NONE))
+    return A, W, PI, DF, G, np.arange(256) != 0
+
+
+@kernel
+def _group_tables_kernel(generation: IntArray, delivery: IntArray, T: int, none: int
+                         ) -> tuple[IntArray, IntArray, IntArray, IntArray, IntArray]:
+    # Pattern x's bit j says whether update j of the group succeeded; the
+    # first success sets W and DF, later ones add to A and PI against the
+    # generation G held before them (integer arithmetic: exact).
     A = np.zeros(256, dtype=np.int64)
     W = np.zeros(256, dtype=np.int64)
-    PI = np.full(256, _NONE)
-    DF = np.full(256, _NONE)
-    for j, (g, d) in enumerate(zip(generation.tolist(), delivery.tolist(), strict=True)):
-        s = (x >> j) & 1 == 1
-        w = T - d + 1
-        f, o = s & first, s & ~first
-        W = np.where(f, w, W)
-        A = np.where(f, A + g * w, np.where(o, A + (g - G) * w, A))
-        if d >= 2:  # A(d - 1) is a candidate of the peak (t >= 1)
-            DF = np.where(f, d - 1, DF)
-            PI = np.where(o, np.maximum(PI, d - 1 - G), PI)
-        G = np.where(s, g, G)
-        first &= ~s
-    return A, W, PI, DF, G, np.asarray(x != 0)
+    PI = np.full(256, none, dtype=np.int64)
+    DF = np.full(256, none, dtype=np.int64)
+    G = np.zeros(256, dtype=np.int64)
+    for x in range(256):
+        first = True
+        a, w_first, pi, df, held = 0, 0, none, none, 0
+        for j in range(generation.size):
+            if (x >> j) & 1 == 0:
+                continue
+            g, d = generation[j], delivery[j]
+            w = T - d + 1
+            if first:
+                w_first = w
+                a += g * w
+                if d >= 2:  # A(d - 1) is a candidate of the peak (t >= 1)
+                    df = d - 1
+            else:
+                a += (g - held) * w
+                if d >= 2 and d - 1 - held > pi:
+                    pi = d - 1 - held
+            held = g
+            first = False
+        A[x], W[x], PI[x], DF[x], G[x] = a, w_first, pi, df, held
+    return A, W, PI, DF, G
 
 
 @dataclass(frozen=True)

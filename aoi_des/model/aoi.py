@@ -541,12 +541,21 @@ def expected_total_aoi_exact(
     ----------
     .. [1] Zhang et al., eqs. (10) and (12).
     """
-    g, d, p, T, a0 = expectation_args(generation, delivery, probability, horizon, initial_age)
+    return _exact_total(*expectation_args(generation, delivery, probability, horizon,
+                                          initial_age))
+
+
+def _exact_total(g: IntArray, d: IntArray, p: FloatArray, T: int, a0: float) -> float:
+    """:func:`expected_total_aoi_exact` of checked arguments."""
+    # Python floats and ints: the same IEEE operations, in the same order, as
+    # numpy's scalars, without their per-operation cost.
+    k = n_delivered(d, T)
+    gl, dl, pl = g[:k].tolist(), d[:k].tolist(), p[:k].tolist()
     eg = -a0
     total = baseline_total(T, a0)
-    for i in range(n_delivered(d, T)):
-        total -= p[i] * (g[i] - eg) * (T - d[i] + 1)
-        eg = p[i] * g[i] + (1.0 - p[i]) * eg
+    for gi, di, pi in zip(gl, dl, pl, strict=True):
+        total -= pi * (gi - eg) * (T - di + 1)
+        eg = pi * gi + (1.0 - pi) * eg
     return float(total)
 
 
@@ -584,7 +593,12 @@ def expected_total_aoi_approx(
     ----------
     .. [1] Zhang et al., eq. (12), the AoI gain ``G_n^i(t)`` and eq. (13).
     """
-    g, d, p, T, a0 = expectation_args(generation, delivery, probability, horizon, initial_age)
+    return _approx_total(*expectation_args(generation, delivery, probability, horizon,
+                                           initial_age))
+
+
+def _approx_total(g: IntArray, d: IntArray, p: FloatArray, T: int, a0: float) -> float:
+    """:func:`expected_total_aoi_approx` of checked arguments."""
     k = n_delivered(d, T)
     g_prev = np.concatenate(([-a0], g[: max(k - 1, 0)].astype(np.float64)))[:k]
     gains = p[:k] * (g[:k] - g_prev) * (T - d[:k] + 1)
@@ -752,6 +766,32 @@ def per_task_expected_total_aoi(
         a0_arr = np.full(N, a0_arr)
     elif a0_arr.shape != (N,):
         raise ArgumentError("initial_age", a0_arr.shape, f"must be a scalar or have shape ({N},)")
+    grouped = _grouped_if_valid(k, g, d, a0_arr, N)
+    if grouped is not None:
+        # Every task's updates are valid: the same arithmetic as ``func``
+        # without checking each task's arrays again (a campaign computes this
+        # for every plan and every order of a randomized policy).
+        starts, order = grouped
+        gs, ds, ps = g[order], d[order], p[order]
+        out = np.empty(N)
+        if method == "exact":
+            for n in range(N):
+                i, j = int(starts[n]), int(starts[n + 1])
+                out[n] = _exact_total(gs[i:j], ds[i:j], ps[i:j], T, float(a0_arr[n].item()))
+            return out
+        # The approximation's gains elementwise for all tasks at once (the same
+        # operations as per task), each task's summed over its own slice.
+        a0s = [float(x) for x in a0_arr.tolist()]
+        prev = np.empty(gs.size)
+        prev[1:] = gs[:-1]
+        firsts = starts[:-1][starts[:-1] < starts[1:]]
+        prev[firsts] = [-a0s[n] for n in k[order][firsts].tolist()]
+        gains = ps * (gs - prev) * (T - ds + 1)
+        for n in range(N):
+            i, j = int(starts[n]), int(starts[n + 1])
+            kn = n_delivered(ds[i:j], T)
+            out[n] = float(baseline_total(T, a0s[n]) - np.sum(gains[i:i + kn]))
+        return out
     out = np.empty(N)
     for n in range(N):
         mask = k == n
@@ -760,3 +800,24 @@ def per_task_expected_total_aoi(
         except ArgumentError as exc:
             raise ArgumentError(exc.field, exc.value, f"{exc.reason} (task {n})") from None
     return out
+
+
+def _grouped_if_valid(
+    k: IntArray, g: IntArray, d: IntArray, a0: np.ndarray, n_tasks: int
+) -> tuple[IntArray, IntArray] | None:
+    """The updates grouped by task, if every task's pass :func:`updates` and its ``a0``.
+
+    Returns the group starts (``n_tasks + 1``) into the stable permutation
+    that sorts the updates by task (each task's updates keep their order),
+    and that permutation. ``None`` when some task's would fail: the caller's
+    per-task checks then name the first fault.
+    """
+    if a0.dtype.kind not in "iuf" or not np.all(np.isfinite(a0)) or np.any(a0 < 0):
+        return None
+    order = np.argsort(k, kind="stable")
+    ks, gs, ds = k[order], g[order], d[order]
+    same = ks[1:] == ks[:-1]
+    if g.size and (np.any(ds < 1) or np.any(gs > ds)
+                   or np.any(same & ((ds[1:] < ds[:-1]) | (gs[1:] < gs[:-1])))):
+        return None
+    return np.searchsorted(ks, np.arange(n_tasks + 1), side="left"), order

@@ -7,8 +7,12 @@ every decision epoch. Cycles come from the scenario's
 :class:`~aoi_des.planning.designs.CycleDesigns` (templates shifted to the
 epoch; exact designs near the end of the horizon), and every one starts at
 the epoch and where the UAV is (the engine checks it: "The UAV is where it
-is" in :mod:`aoi_des.planning.feedback`). ``E[G_n]`` below is the expected
-generation of task n's freshest update at the BS given what the
+is" in :mod:`aoi_des.planning.feedback`). From the origin of its class (where
+a cycle of the last task ends: its templates start there) a cycle depends
+on the last task, the task and the epoch alone; the process keeps those
+shifted to their epoch (the cache ``planning.closed_loop.cycles``), which
+the replications that reach the same epoch share. ``E[G_n]`` below is the
+expected generation of task n's freshest update at the BS given what the
 UAV knows (:func:`~aoi_des.planning.feedback.expected_generation`: with no
 feedback delay, the realized generation ``G_n``), and a task's *age* is
 ``now - E[G_n]``. Ties go to the lowest task index; a candidate that
@@ -43,8 +47,10 @@ cannot deliver by T is skipped, and the policy stops when none can.
     templates' pairwise model, the first cycle from where the UAV is, the
     per-task states ``E[G_n]``); its first cycle is executed. Solutions are
     memoized per process by ``(now, last task, E[G])``, so replications that
-    share their history up to an epoch share its DP (~0.05 s per solve on
-    the paper scenario).
+    share their history up to an epoch share its DP (on the paper scenario
+    about 1 ms per solve of the remaining horizon, 4 ms from the start:
+    the cells of every remaining slot, whose costs dominate the policy's
+    replications).
 
 Whittle index (derivation)
 --------------------------
@@ -97,6 +103,7 @@ References
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable, Iterable
 from typing import Any
 
@@ -107,8 +114,10 @@ from aoi_des.errors import ArgumentError, choice_error
 from aoi_des.planning.designs import CycleDesigns
 from aoi_des.planning.dp import DpModel, dp_schedule_from
 from aoi_des.planning.feedback import (
+    POSITION_TOLERANCE_M,
     Decision,
     DecisionState,
+    decision,
     expected_generation,
     starts_at,
 )
@@ -137,6 +146,16 @@ _MEMO: LruCache[tuple[int, ...]] = LruCache(
     "planning.closed_loop.rolling_dp", ROLLING_KEPT,
     "rolling-dp's task orders by scenario, designs, instant, last task and expected ages")
 
+#: Cycles one process keeps for the policies (a paper-scenario cycle adds about 4 kB:
+#: its shifted transmission slots; the flight is its template's).
+CYCLES_KEPT = 4096
+
+_CYCLES: LruCache[Cycle | None] = LruCache(
+    "planning.closed_loop.cycles", CYCLES_KEPT,
+    "the policies' cycles from their class's origin by scenario, designs, last task, task "
+    "and instant")
+_MISSING = object()
+
 
 def whittle_index(age_drop: float, success_probability: float, duration: float) -> float:
     """``W = (Delta / 2) (P Delta / tau + 2 - P)`` [slots] (module docstring).
@@ -163,16 +182,49 @@ class _ClosedLoop:
     def __init__(self, designs: CycleDesigns) -> None:
         self.designs = designs
         self.scenario = designs.scenario
+        # Where each class's templates start (as floats), and the designs in a cache key.
+        self._origins = tuple(tuple(float(x) for x in o) for o in designs.origins_m)
+        self._designs_key = (self.scenario.digest(), designs.cycle_method, designs.exact)
 
-    def _cycle(self, s: DecisionState, task: int, expected: list[float]) -> Cycle | None:
-        return self.designs.cycle(s.last_task, task, s.now, s.position_m, expected[task])
+    def _origin(self, s: DecisionState) -> tuple[float, ...] | None:
+        """The origin of ``s.last_task``'s class when the UAV is there (templates), else None.
+
+        There (within :data:`~aoi_des.planning.feedback.POSITION_TOLERANCE_M`,
+        the test of :meth:`~aoi_des.planning.designs.CycleDesigns.unshifted`)
+        a cycle of the designs depends on the last task, the task and the
+        instant alone, and is taken from the process cache; with exact
+        designs, on the position and the previous generation too.
+        """
+        if self.designs.exact:
+            return None
+        origin = self._origins[s.last_task + 1]
+        position = s.position_m
+        if type(position) is np.ndarray:
+            position = position.tolist()  # the same floats, read faster by math.dist
+        return origin if math.dist(origin, position) <= POSITION_TOLERANCE_M else None
+
+    def _cycle(self, s: DecisionState, task: int, expected: list[float],
+               origin: Any = _MISSING) -> Cycle | None:
+        """``designs.cycle`` from the state; ``origin``: :meth:`_origin`'s answer, if known."""
+        if origin is _MISSING:
+            origin = self._origin(s)
+        if origin is None:
+            return self.designs.cycle(s.last_task, task, s.now, s.position_m, expected[task])
+        key = (self._designs_key, s.last_task, task, s.now)
+        c = _CYCLES.get(key, _MISSING)
+        if c is _MISSING:
+            # From the origin itself: the cycle the UAV's position gives (the same branch).
+            c = _CYCLES.put(key, self.designs.cycle(s.last_task, task, s.now, origin,
+                                                    expected[task]))
+        return c
 
     def _first(self, s: DecisionState, tasks: Iterable[int], expected: list[float]
                ) -> Decision | None:
+        origin = self._origin(s)
         for n in tasks:
-            c = self._cycle(s, n, expected)
+            c = self._cycle(s, n, expected, origin)
             if c is not None:
-                return Decision(c, s.step)
+                return decision(c, s.step)
         return None
 
     def _best(self, s: DecisionState, score: Any) -> Decision | None:
@@ -213,19 +265,19 @@ class Retry(_ClosedLoop):
             task = max(stale, key=lambda n: (s.now - e[n], -n))
             c = self._cycle(s, task, e)
             if c is not None:
-                return Decision(c, s.step)
+                return decision(c, s.step)
         T = self.scenario.horizon_slots
         for k in range(s.step + 1, len(self.plan.cycles)):
             c = self.plan.cycles[k]
             offset = s.now - c.start_slot
             if c.delivery_slot + offset <= T and starts_at(c, s.position_m):
-                return Decision(c.shifted(offset) if offset else c, k)
+                return decision(c.shifted(offset) if offset else c, k)
             # The plan's cycle does not fit by T, or starts where an earlier
             # cycle of the plan (skipped or shortened here) would have ended:
             # that task's cycle from where and when the UAV is, else the next.
             c = self._cycle(s, c.task, e)
             if c is not None:
-                return Decision(c, k)
+                return decision(c, k)
         return None
 
 
@@ -253,7 +305,7 @@ class _ByScore(_ClosedLoop):
                       score: Callable[[float, int, int, float], float]) -> Decision | None:
         e = expected_generation(s)
         position = tuple(float(x) for x in s.position_m)  # read once per candidate
-        best: tuple[float, Cycle, int] | None = None
+        best: tuple[float, Cycle, int, int] | None = None
         for n in range(self.scenario.n_tasks):
             found = self.designs.unshifted(s.last_task, n, s.now, position, e[n])
             if found is None:
@@ -262,11 +314,14 @@ class _ByScore(_ClosedLoop):
             v = float(score(c.success_probability, c.generation_slot + offset,
                             c.delivery_slot + offset, e[n]))
             if best is None or v > best[0]:
-                best = (v, c, offset)
+                best = (v, c, offset, n)
         if best is None:
             return None
-        _, c, offset = best
-        return Decision(c.shifted(offset) if offset else c, s.step)
+        _, c, offset, n = best
+        origin = self._origin(s)
+        if origin is not None:  # the same cycle, shifted once per process
+            return decision(self._cycle(s, n, e, origin), s.step)  # type: ignore[arg-type]
+        return decision(c.shifted(offset) if offset else c, s.step)
 
 
 class MaxGain(_ByScore):
@@ -318,9 +373,12 @@ class RollingDp(_ClosedLoop):
     def order(self, s: DecisionState, expected: list[float]) -> tuple[int, ...]:
         """The DP's task order from the state (memoized per process)."""
         key = (self.key, s.now, s.last_task, tuple(expected))
-        return _MEMO.get_or_make(key, lambda: tuple(dp_schedule_from(
-            self.scenario, self.models[s.last_task + 1], s.now, np.asarray(expected),
-            self.reward)))
+        order = _MEMO.get(key)  # a tuple, never None
+        if order is None:
+            order = _MEMO.put(key, tuple(dp_schedule_from(
+                self.scenario, self.models[s.last_task + 1], s.now, np.asarray(expected),
+                self.reward)))
+        return order
 
     def decide(self, s: DecisionState) -> Decision | None:
         e = expected_generation(s)
@@ -407,7 +465,7 @@ class MemberPolicy:
         d = self.policy.decide(mine)
         if d is None:
             return None
-        return Decision(_relabel(d.cycle, self.tasks[d.cycle.task]), d.step)
+        return decision(_relabel(d.cycle, self.tasks[d.cycle.task]), d.step)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -84,6 +84,7 @@ from aoi_des.planning.cycle_design import (
     average_gain,
     envelope,
     flight_geometry,
+    target_m,
 )
 from aoi_des.planning.cycle_paper import optimize_cycle_paper
 from aoi_des.planning.schedule import Cycle
@@ -299,16 +300,12 @@ def build_cycle(
     flight, prof, lam = _flight_and_upload(sc, task, start_m, start_slot, design, cache)
     need = w * sc.sensing.data_per_attempt_bits
     g = start_slot + k + w * t0
-    kind, channel = sc.channel_model.kernel_parameters()
-    r = sc.radio
-    link = np.array([*sc.bs_position_m, r.tx_power_dbm, r.noise_dbm], dtype=float)
-    positions, bits, tx, snr = _cycle_arrays(
-        np.ascontiguousarray(flight), int(w * t0), prof.s[:, 0], prof.z[:, 0], prof.origin,
-        prof.direction[0], prof.bits[:, 0], float(prof.tail_bits[0]), int(lam), kind, channel,
-        link)
+    xyz, slot_bits, slot_snr = _uploads(sc, prof, int(lam))
+    positions, bits, tx, snr = _cycle_arrays(np.ascontiguousarray(flight), int(w * t0), xyz,
+                                             slot_bits, slot_snr, int(lam))
     tx_slots = g + tx
     xi = sc.sensing.xi_per_m
-    dist = float(geo.distance_m(flight[-1], sc.task_positions_m[task]))
+    dist = float(geo.distance_m(flight[-1], target_m(sc, task)))
     return Cycle(
         task=int(task),
         start_slot=int(start_slot),
@@ -331,51 +328,97 @@ def build_cycle(
     )
 
 
-@kernel
-def _cycle_arrays(flight: FloatArray, hover: int, s: FloatArray, z: FloatArray,
-                  origin: FloatArray, direction: FloatArray, flown_bits: FloatArray,
-                  tail_bits: float, lam: int, kind: int, channel: FloatArray, link: FloatArray
-                  ) -> tuple[FloatArray, FloatArray, NDArray[np.int64], FloatArray]:
-    """A cycle's arrays from its sensing flight and its transmission flight, in one pass.
+def _uploads(sc: Scenario, prof: TransmissionProfile, lam: int
+             ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The upload arrays of ``prof``'s first ``lam`` slots, remembered on the profile.
 
-    The positions at every instant (the flight's, ``hover`` instants at the
-    sensing point, the upload's ``lam`` slots as
+    ``(positions at instants 0..L [m], bits of slots 0..L-1 [bit], their
+    mean SNR [dB], nan where a slot carries nothing)`` for some ``L >=
+    lam``. They are functions of the flight and the slot alone, and the
+    cycles of a task mostly upload along one flight (from the point above
+    the target), so the slots already computed are reused and only the
+    further ones computed (:func:`_upload_slots`).
+    """
+    memo = prof.uploads
+    done = -1 if memo is None else memo[1].shape[0]
+    if lam <= done:
+        return memo
+    n = lam if memo is None else max(lam, 2 * done)
+    xyz, bits, snr = np.empty((n + 1, 3)), np.empty(n), np.empty(n)
+    j0 = 0
+    if memo is not None:
+        xyz[:done + 1], bits[:done], snr[:done] = memo[0], memo[1], memo[2]
+        j0 = done
+    kind, channel = sc.channel_model.kernel_parameters()
+    r = sc.radio
+    link = np.array([*sc.bs_position_m, r.tx_power_dbm, r.noise_dbm], dtype=float)
+    _upload_slots(prof.s[:, 0], prof.z[:, 0], prof.origin, prof.direction[0], prof.bits[:, 0],
+                  float(prof.tail_bits[0]), j0, kind, channel, link, xyz, bits, snr)
+    prof.uploads = (xyz, bits, snr)
+    return prof.uploads
+
+
+@kernel
+def _upload_slots(s: FloatArray, z: FloatArray, origin: FloatArray, direction: FloatArray,
+                  flown_bits: FloatArray, tail_bits: float, j0: int, kind: int,
+                  channel: FloatArray, link: FloatArray, xyz: FloatArray, bits: FloatArray,
+                  snr: FloatArray) -> None:
+    """Slots ``j0..`` of the upload arrays of :func:`_uploads` (filled in place).
+
+    The position at each instant (as
     :meth:`~aoi_des.planning.transmission.TransmissionProfile.positions`
-    places them), the bits of each upload slot (the flight's, then its
-    tail), the offsets of the slots that carry data and their mean SNR
-    [dB]: :func:`~aoi_des.config.link.snr_db_at`'s arithmetic (the plane
+    places it), the bits of each slot (the flight's, then its tail) and,
+    where a slot carries data, its mean SNR [dB]:
+    :func:`~aoi_des.config.link.snr_db_at`'s arithmetic (the plane
     coordinates of the position, :func:`~aoi_des.model.channel.mean_pathloss_kernel`,
     eq. (6)). ``link`` holds the antenna position [m], ``P_T`` [dBm] and
     ``sigma^2`` [dBm].
+    """
+    last = s.shape[0] - 1
+    n_flown = flown_bits.shape[0]
+    lam = bits.shape[0]
+    for j in range(j0, lam + 1):
+        i = min(j, last)
+        x = origin[0] + s[i] * direction[0]
+        y = origin[1] + s[i] * direction[1]
+        h = z[i]
+        xyz[j, 0], xyz[j, 1], xyz[j, 2] = x, y, h
+        if j == lam:
+            break
+        b = flown_bits[j] if j < n_flown else tail_bits
+        bits[j] = b
+        snr[j] = math.nan
+        if b > 0:
+            dx, dy, dz = x - link[0], y - link[1], h - link[2]
+            pl = mean_pathloss_kernel(kind, channel, math.hypot(dx, dy), dz, h)
+            snr[j] = (link[3] - pl) - link[4]
+
+
+@kernel
+def _cycle_arrays(flight: FloatArray, hover: int, xyz: FloatArray, slot_bits: FloatArray,
+                  slot_snr: FloatArray, lam: int
+                  ) -> tuple[FloatArray, FloatArray, NDArray[np.int64], FloatArray]:
+    """A cycle's arrays from its sensing flight and its upload's first ``lam`` slots.
+
+    The positions at every instant (the flight's, ``hover`` instants at the
+    sensing point, the upload's ``lam`` slots, :func:`_uploads`), the bits
+    of each upload slot, the offsets of the slots that carry data and
+    their mean SNR [dB].
     """
     k1 = flight.shape[0]
     positions = np.empty((k1 + hover + lam, 3))
     positions[:k1] = flight
     for i in range(hover):
         positions[k1 + i] = flight[k1 - 1]
-    last = s.shape[0] - 1
-    n_flown = flown_bits.shape[0]
-    bits = np.empty(lam)
+    positions[k1 + hover:] = xyz[1:lam + 1]
+    bits = slot_bits[:lam].copy()
     tx = np.empty(lam, dtype=np.int64)
     snr = np.empty(lam)
     n_tx = 0
-    for j in range(lam + 1):
-        i = min(j, last)
-        x = origin[0] + s[i] * direction[0]
-        y = origin[1] + s[i] * direction[1]
-        h = z[i]
-        if j > 0:
-            row = k1 + hover + j - 1
-            positions[row, 0], positions[row, 1], positions[row, 2] = x, y, h
-        if j == lam:
-            break
-        b = flown_bits[j] if j < n_flown else tail_bits
-        bits[j] = b
-        if b > 0:
-            dx, dy, dz = x - link[0], y - link[1], h - link[2]
-            pl = mean_pathloss_kernel(kind, channel, math.hypot(dx, dy), dz, h)
+    for j in range(lam):
+        if bits[j] > 0:
             tx[n_tx] = j
-            snr[n_tx] = (link[3] - pl) - link[4]
+            snr[n_tx] = slot_snr[j]
             n_tx += 1
     return positions, bits, tx[:n_tx].copy(), snr[:n_tx].copy()
 
@@ -498,7 +541,7 @@ def optimize_cycle_figures(
     flight, prof, lam = _flight_and_upload(scenario, task, x0, start_slot, design, cache)
     sense_pos = flight[-1]
     w = design.attempts
-    dist = float(geo.distance_m(sense_pos, scenario.task_positions_m[task]))
+    dist = float(geo.distance_m(sense_pos, target_m(scenario, task)))
     sensing = design.flight_slots + w * scenario.sensing.attempt_slots
     return CycleFigures(sensing + lam, sensing,
                         update_success_probability_kernel(dist, scenario.sensing.xi_per_m,

@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from aoi_des.config.link import BITS_SLACK
 from aoi_des.model import geometry as geo
 from aoi_des.model.arrays import FloatArray
 from aoi_des.model.jit import kernel, python_max, python_min
@@ -32,7 +33,7 @@ if TYPE_CHECKING:
     from aoi_des.config.scenario import Scenario
 
 __all__ = ["CycleDesign", "FlightGeometry", "SensingFlight", "average_gain", "envelope",
-           "flight_geometry"]
+           "flight_geometry", "target_m"]
 
 
 @dataclass(frozen=True)
@@ -122,6 +123,12 @@ def _average_gain_scalar(P: float, Ts: float, D: float, start_slot: int,
     return P * ((start_slot + Ts) - previous_generation) * (horizon - d + 1) / D
 
 
+def target_m(sc: Scenario, task: int) -> FloatArray:
+    """``sc.task_positions_m[task]`` [m], without building the other tasks' rows."""
+    x, y = sc.tasks[task].position_m[:2]
+    return np.array([x, y, 0.0], dtype=float)
+
+
 def envelope(sc: Scenario) -> tuple[float, float, FloatArray, float]:
     """``(h_min, h_max, antenna, min separation)``: the limits of every sensing flight."""
     return (sc.uav.min_height_m, sc.uav.max_height_m, sc.bs_position_m, sc.bs.min_separation_m)
@@ -204,7 +211,7 @@ def flight_geometry(scenario: Scenario, task: int, start_m: FloatArray,
 
 def _flight_geometry(scenario: Scenario, task: int, start_m: FloatArray) -> FlightGeometry:
     """:class:`FlightGeometry` of the flight from ``start_m`` [m] to task ``task``."""
-    target = np.asarray(scenario.task_positions_m[task], dtype=float)
+    target = target_m(scenario, task)
     h_min, h_max, bs, sep = envelope(scenario)
     xi = float(scenario.sensing.xi_per_m)
     pos, dist, closest, log_failure, closest_log_failure, kmax = _flight_points(
@@ -252,6 +259,7 @@ def _flight_points(start_m: FloatArray, target: FloatArray, floor_m: float, h_mi
     log_failure = np.empty(n)
     closest_log_failure = np.empty(n)
     total = float(cum[n_legs])
+    right = 0  # searchsorted(cum, s, "right"): s never decreases, so it only moves on
     for k in range(n):
         if n_legs == 0:
             for c in range(3):
@@ -259,8 +267,9 @@ def _flight_points(start_m: FloatArray, target: FloatArray, floor_m: float, h_mi
         else:
             s = python_min(python_max(step * k, 0.0), total)
             # searchsorted(cum, s, "right") - 1, clipped to a leg.
-            i = int(np.searchsorted(cum, s, side="right")) - 1
-            i = min(max(i, 0), n_legs - 1)
+            while right <= n_legs and cum[right] <= s:
+                right += 1
+            i = min(max(right - 1, 0), n_legs - 1)
             frac = (s - cum[i]) / seg[i] if seg[i] > 0 else 0.0
             for c in range(3):
                 pos[k, c] = way[i, c] + frac * legs[i, c]
@@ -387,6 +396,26 @@ class SensingFlight:
             return None
         return CycleDesign(k, w, tt, P, G, iterations)
 
+    def may_deliver(self, ks: NDArray[np.int64]) -> NDArray[np.bool_]:
+        """Per flight of ``ks`` [slots] with its fewest attempts meeting ``p_th``, whether
+        :meth:`evaluate` gets past its checks before the transmission flight.
+
+        False where ``evaluate(k, attempts[k])`` would return None without
+        flying: the cycle would not generate before T, ``P < p_th``, or
+        :meth:`TransmissionCache.cannot_deliver` (as armed now; armed later,
+        it only refuses more). The same arithmetic, compiled
+        (:func:`_may_deliver`), for the searches that try many designs of
+        which most cannot fit (the last cycles of a horizon).
+        """
+        sc = self.scenario
+        bound = self.cache.slot_bits_bound(sc)
+        return _may_deliver(np.ascontiguousarray(ks, dtype=np.int64), self.geometry.distance_m,
+                            self.geometry.log_failure, float(sc.sensing.xi_per_m),
+                            float(sc.sensing.p_th), int(self.start_slot), int(sc.horizon_slots),
+                            int(sc.sensing.attempt_slots),
+                            float(sc.sensing.data_per_attempt_bits),
+                            -1.0 if bound is None else float(bound))
+
     def _slots_to_reach(self, P: float, Ts: int, budget: int, at_least: float) -> int:
         """The longest upload [slots] (at most ``budget``) with which ``G_avg >= at_least``.
 
@@ -416,3 +445,36 @@ def _slots_to_reach(P: float, Ts: int, budget: int, at_least: float, start_slot:
         else:
             hi = mid
     return lo
+
+
+@kernel
+def _may_deliver(ks: NDArray[np.int64], distance_m: FloatArray, log_failure: FloatArray,
+                 xi: float, p_th: float, start_slot: int, horizon: int, t0: int, D: float,
+                 bound: float) -> NDArray[np.bool_]:
+    """:meth:`SensingFlight.may_deliver`: the checks of :meth:`SensingFlight.evaluate`.
+
+    ``attempts_at`` (:func:`~aoi_des.model.sensing.attempts_needed_kernel`),
+    :meth:`SensingFlight.success_probability` and
+    :meth:`TransmissionCache.cannot_deliver` (``bound`` [bit per slot], < 0
+    when not armed) in the same order, with the same operations.
+    """
+    out = np.zeros(ks.shape[0], dtype=np.bool_)
+    for i in range(ks.shape[0]):
+        k = ks[i]
+        w = attempts_needed_kernel(distance_m[k], xi, p_th)
+        if start_slot + k + w * t0 >= horizon:
+            continue
+        if w <= 0:
+            P = 0.0
+        else:
+            log_q = log_failure[k]
+            P = 1.0 if log_q == -math.inf else -math.expm1(w * log_q)
+        if P < p_th:
+            continue
+        budget = horizon - start_slot - k - w * t0
+        if budget < 1:
+            continue
+        if bound >= 0 and (w * D) * (1 - BITS_SLACK) > budget * bound * (1 + 1e-9):
+            continue
+        out[i] = True
+    return out

@@ -16,7 +16,6 @@ References
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -38,6 +37,12 @@ if TYPE_CHECKING:
 __all__ = ["TIGHT_BLOCK_SLOTS", "optimize_cycle_paper"]
 
 
+def _with_iterations(design: CycleDesign, iterations: int) -> CycleDesign:
+    """``dataclasses.replace(design, iterations=iterations)``, without its generic machinery."""
+    return CycleDesign(design.flight_slots, design.attempts, design.transmission_slots,
+                       design.success_probability, design.average_gain, iterations)
+
+
 def _paper_initial_design(f: SensingFlight) -> CycleDesign | None:
     """Step 1 of the paper's method: fly to the target, fewest attempts meeting ``p_th``."""
     current = f.evaluate(f.kmax, f.geometry.attempts_at(f.kmax))
@@ -45,9 +50,13 @@ def _paper_initial_design(f: SensingFlight) -> CycleDesign | None:
         return current
     # Not even the closest sensing point delivers in time (the horizon is
     # about to end): try shorter flights, on a coarse grid of flight times
-    # (each candidate costs a transmission flight).
-    for k in np.unique(np.linspace(f.kmax, 0, 17).round().astype(int))[::-1]:
-        current = f.evaluate(int(k), f.geometry.attempts_at(int(k)))
+    # (each candidate costs a transmission flight). Those that evaluate would
+    # refuse before flying are skipped (most of them, at the end of a horizon).
+    grid = np.unique(np.linspace(f.kmax, 0, 17).round().astype(np.int64))[::-1]
+    for k, ok in zip(grid.tolist(), f.may_deliver(grid).tolist(), strict=True):
+        if not ok:
+            continue
+        current = f.evaluate(k, f.geometry.attempts_at(k))
         if current is not None:
             return current
     return None
@@ -491,9 +500,9 @@ def optimize_cycle_paper(
         if new.average_gain > best.average_gain:
             best = new
         if new.average_gain < current.average_gain:
-            best = replace(best, iterations=it)
+            best = _with_iterations(best, it)
             break
         current = new
         if change <= scenario.planner.tolerance * max(abs(current.average_gain), 1e-300):
             break
-    return replace(best, iterations=max(best.iterations, it))
+    return _with_iterations(best, max(best.iterations, it))

@@ -343,8 +343,8 @@ def fill_compiled(d: DpTables) -> None:
     the block's instants (consecutive cells of one pair: memory read in
     order); then the block's instants are finished one at a time (the first
     cycle, the idle branch, the new cells' states). Each cell's task states
-    are kept in a ring of the last ``tau_max + tau_min + 1`` instants (no
-    cycle reaches further back). :func:`_fill` is the loop.
+    and value are kept in a ring of the last ``tau_max + tau_min + 1``
+    instants (no cycle reaches further back). :func:`_fill` is the loop.
     """
     tau_min = int(d.tau[d.ok].min()) if d.ok.any() else d.T + 1
     tau_max = int(d.tau[d.ok].max()) if d.ok.any() else 0
@@ -359,19 +359,33 @@ def _fill(T: int, pairwise: bool, exact: bool, g0: np.ndarray, ok: np.ndarray, t
           block: int, tau_max: int) -> None:
     """:func:`fill_slotwise`'s recursion on the arrays of :class:`DpTables` (filled in place).
 
-    ``S[c, t % ring, n]`` holds the task-``n`` state of cell ``(t, c)`` and
-    ``VT[c, t]`` its value. Per instant, the branches in the recursion's
-    order: the best cycle ending there per class (the first origin class or
-    task of equals), the first cycle if strictly better, the idle branch if
-    strictly better; then the new cell's states.
+    ``S[c, n, t % ring]`` holds the task-``n`` state of cell ``(t, c)`` and
+    ``VT[c, t % ring]`` its value. Per instant, the branches in the
+    recursion's order: the best cycle ending there per class (the first
+    origin class or task of equals), the first cycle if strictly better,
+    the idle branch if strictly better; then the new cell's states.
+
+    The candidates of one pair (class, task) over a block read the pair's
+    values and states at consecutive instants: one contiguous stretch of
+    ``VT`` and of ``S`` per turn of the ring, computed element by element
+    with the recursion's arithmetic (``float(u)`` and the weights
+    ``T - t + 1`` read from tables), branch-free so that the compiler
+    vectorizes it. A candidate is kept only when strictly better, so the
+    predecessor instant is that of the class or task it records
+    (``t - tau``), or 0 where none was kept.
     """
     M, N = tau.shape
     ring = tau_max + block + 1
-    S = np.empty((M, ring, N))
+    S = np.empty((M, N, ring))
     for m in range(M):
-        for r in range(ring):
-            S[m, r, :] = g0
-    VT = np.full((M, T + 1), -math.inf)
+        for n in range(N):
+            S[m, n, :] = g0[n]
+    VT = np.full((M, ring), -math.inf)
+    W = np.empty(T + 1)  # the weights T - t + 1 [slots], and the instants as floats
+    UF = np.empty(T + 1)
+    for t in range(T + 1):
+        W[t] = float(T - t + 1)
+        UF[t] = float(t)
     best = np.empty((M, block))
     arg = np.empty((M, block), dtype=np.int64)
     start = np.empty((M, block), dtype=np.int64)
@@ -379,7 +393,6 @@ def _fill(T: int, pairwise: bool, exact: bool, g0: np.ndarray, ok: np.ndarray, t
         nb = min(block, T + 1 - b0)
         best[:, :nb] = -math.inf
         arg[:, :nb] = 0
-        start[:, :nb] = 0
         # Candidates (m, n): a cycle of n started at u = t - tau[m, n] in class m;
         # pairwise, it lands in class n (reduced over m), else in class 0 (over n).
         for n in range(N):
@@ -389,23 +402,33 @@ def _fill(T: int, pairwise: bool, exact: bool, g0: np.ndarray, ok: np.ndarray, t
                 c = n if pairwise else 0
                 who = m if pairwise else n
                 tmn, p, ts = tau[m, n], P[m, n], Ts[m, n]
-                # Instants with u = t - tau >= 1, and u's place in the ring
-                # (stepped, not taken modulo at every instant).
-                j0 = max(0, 1 + tmn - b0)
-                slot = (b0 + j0 - tmn) % ring
-                for j in range(j0, nb):
-                    t = b0 + j
-                    u = t - tmn
-                    v = VT[m, u] + p * ((u + ts) - S[m, slot, n]) * float(T - t + 1)
-                    if v > best[c, j]:
-                        best[c, j], arg[c, j], start[c, j] = v, who, u
-                    slot += 1
-                    if slot == ring:
-                        slot = 0
+                # Instants with u = t - tau >= 1, in stretches that do not wrap the ring.
+                j = max(0, 1 + tmn - b0)
+                slot = (b0 + j - tmn) % ring
+                while j < nb:
+                    seg = min(nb - j, ring - slot)
+                    u0 = b0 + j - tmn
+                    vt, ss = VT[m, slot:slot + seg], S[m, n, slot:slot + seg]
+                    uf, ww = UF[u0:u0 + seg], W[b0 + j:b0 + j + seg]
+                    bb, aa = best[c, j:j + seg], arg[c, j:j + seg]
+                    for k in range(seg):
+                        v = vt[k] + p * ((uf[k] + ts) - ss[k]) * ww[k]
+                        better = v > bb[k]
+                        bb[k] = v if better else bb[k]
+                        aa[k] = who if better else aa[k]
+                    j += seg
+                    slot = 0
+        for c in range(M):
+            for j in range(nb):
+                if best[c, j] > -math.inf:
+                    start[c, j] = b0 + j - (tau[arg[c, j], c] if pairwise else tau[0, arg[c, j]])
+                else:
+                    start[c, j] = 0
         for j in range(nb):
             t = b0 + j
-            w = float(T - t + 1)
+            w = W[t]
             here = t % ring
+            prev = here - 1 if here > 0 else ring - 1
             reach_any = False
             for c in range(M):
                 # The first cycle, from the UAV's start (instant 0): class n of
@@ -424,41 +447,55 @@ def _fill(T: int, pairwise: bool, exact: bool, g0: np.ndarray, ok: np.ndarray, t
                 if fv > val:
                     val, task, fc, ft = fv, fn, -1, 0
                 # The idle branch: wait one slot in the same class.
-                if t >= 2 and VT[c, t - 1] > val:
-                    val, task, fc, ft = VT[c, t - 1], -1, c, t - 1
+                if t >= 2 and VT[c, prev] > val:
+                    val, task, fc, ft = VT[c, prev], -1, c, t - 1
                 best[c, j], arg[c, j], start[c, j] = val, task, ft
                 back_c[t, c] = fc
                 reach_any = reach_any or math.isfinite(val)
             if not reach_any:
                 for c in range(M):
                     back_c[t, c] = 0
+                    VT[c, here] = -math.inf
                     for n in range(N):
-                        S[c, here, n] = g0[n]
+                        S[c, n, here] = g0[n]
                 continue
             for c in range(M):
                 val, task, ft, fc = best[c, j], arg[c, j], start[c, j], back_c[t, c]
                 reach = math.isfinite(val)
                 V[t, c] = val
-                VT[c, t] = val
+                VT[c, here] = val
                 back_task[t, c] = task if reach else -2
                 back_t[t, c] = ft
-                src = ft % ring
-                for n in range(N):
-                    S[c, here, n] = S[fc, src, n] if fc >= 0 else g0[n]
+                src = 0
+                if fc >= 0:
+                    # ft % ring, stepped back from here (a cycle or the idle slot
+                    # lies less than a ring back; an unreachable cell's ft is 0).
+                    src = here - (t - ft) if t - ft < ring else ft % ring
+                    if src < 0:
+                        src += ring
+                    for n in range(N):
+                        S[c, n, here] = S[fc, n, src]
+                else:
+                    for n in range(N):
+                        S[c, n, here] = g0[n]
                 n = task
                 if reach and n >= 0:
                     if fc < 0:
                         p, g, e = fP[n], fTs[n], g0[n]
                     else:
-                        p, g, e = P[fc, n], ft + Ts[fc, n], S[fc, src, n]
-                    S[c, here, n] = p * g + (1 - p) * e if exact else g
+                        p, g, e = P[fc, n], ft + Ts[fc, n], S[fc, n, src]
+                    S[c, n, here] = p * g + (1 - p) * e if exact else g
 
 
 def _backtrack(d: DpTables) -> tuple[list[int], list[int], float]:
     """The best cell's schedule: task order, delivery instants, value."""
-    if not np.isfinite(d.V).any():
+    best = int(np.argmax(d.V))  # the first largest cell (the first nan, if any)
+    top = float(d.V.flat[best])
+    # A finite largest value: some cell is finite; -inf: every cell is (one pass
+    # over the cells instead of two); otherwise the general test.
+    if top == -math.inf or (not math.isfinite(top) and not np.isfinite(d.V).any()):
         return [], [], 0.0
-    t_end, c_end = np.unravel_index(int(np.argmax(d.V)), d.V.shape)
+    t_end, c_end = np.unravel_index(best, d.V.shape)
     seq: list[int] = []
     deliveries: list[int] = []
     t, c = int(t_end), int(c_end)

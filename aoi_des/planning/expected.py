@@ -139,9 +139,10 @@ class Expectation:
 
 def expectation(plan: Plan) -> Expectation:
     """:class:`Expectation` of a plan (:func:`expected_total_aoi`, eqs. (10)-(11))."""
-    return Expectation(expected_total_aoi(plan, "exact"), expected_total_aoi(plan, "approx"),
-                       expected_total_aoi(plan, "exact", per_task=True),
-                       expected_total_aoi(plan, "approx", per_task=True))
+    exact = expected_total_aoi(plan, "exact", per_task=True)
+    approx = expected_total_aoi(plan, "approx", per_task=True)
+    # The totals as expected_total_aoi gives them: the sums of the per-task values.
+    return Expectation(float(np.sum(exact)), float(np.sum(approx)), exact, approx)
 
 
 def plan_summary(plan: Plan) -> dict[str, Any]:
@@ -156,6 +157,7 @@ def plan_summary(plan: Plan) -> dict[str, Any]:
     the paper's dedicated-subchannel assumption (``Plan.dedicated``).
     """
     split = plan.time_split()
+    exact = expected_total_aoi(plan, "exact", per_task=True)
     sens = split["flight_slots"] + split["attempt_slots"]
     tx = split["transmission_slots"]
     return {
@@ -166,10 +168,9 @@ def plan_summary(plan: Plan) -> dict[str, Any]:
         "planning_time_s": plan.planning_time_s,
         "time_split": split,
         "sensing_to_transmission_ratio": sens / tx if tx else None,
-        "expected_task_aoi_exact": np.asarray(
-            expected_total_aoi(plan, "exact", per_task=True), dtype=float).tolist(),
+        "expected_task_aoi_exact": exact.tolist(),
         "seed": plan.seed,
-        "expected_exact": float(expected_total_aoi(plan, "exact")),
+        "expected_exact": float(np.sum(exact)),
         "expected_approx": float(expected_total_aoi(plan, "approx")),
         **({"uavs": plan.scenario.n_uavs,
             "expected_dedicated": float(expected_total_aoi(plan.dedicated or plan, "exact"))}

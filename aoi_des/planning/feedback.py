@@ -80,8 +80,8 @@ if TYPE_CHECKING:
     from aoi_des.config.scenario import Scenario
 
 __all__ = ["POSITION_TOLERANCE_M", "Decision", "DecisionState", "Knowledge", "OpenLoop",
-           "Pending", "Policy", "Verdict", "distance_m", "expected_generation",
-           "start_offset_m", "starts_at"]
+           "Pending", "Policy", "Verdict", "decision", "distance_m", "expected_generation",
+           "start_offset_m", "starts_at", "verdict"]
 
 POSITION_TOLERANCE_M = 1e-6
 """Largest distance [m] between the UAV and the start of the next cycle of a closed-loop policy.
@@ -163,6 +163,21 @@ class Decision(NamedTuple):
 
     cycle: Cycle
     step: int
+
+
+#: ``tuple.__new__``: a named tuple made from a tuple of its fields, as its class's call makes it.
+_tuple_new = tuple.__new__
+
+
+def verdict(cycle_index: int, task: int, generation_slot: int, delivery_slot: int,
+            success: bool) -> Verdict:
+    """``Verdict(...)``, made as fast as a tuple (the engine makes one per delivery)."""
+    return _tuple_new(Verdict, (cycle_index, task, generation_slot, delivery_slot, success))
+
+
+def decision(cycle: Cycle, step: int) -> Decision:
+    """``Decision(cycle, step)``, made as fast as a tuple (one per decision epoch)."""
+    return _tuple_new(Decision, (cycle, step))
 
 
 class Policy(Protocol):
@@ -255,12 +270,13 @@ class Knowledge:
               step: int) -> DecisionState:
         """The :class:`DecisionState` at epoch ``now`` (the verdicts arrived by then applied)."""
         arrived: list[Verdict] = []
-        q = self._queue
+        q, generation = self._queue, self.generation
         while q and q[0][0] <= now:
-            _, v, _ = q.popleft()
+            v = q.popleft()[1]
             arrived.append(v)
-            if v.success and v.generation_slot > self.generation[v.task]:
-                self.generation[v.task] = v.generation_slot
-        pending = tuple(Pending(v.task, v.generation_slot, P) for _, v, P in q)
-        return DecisionState(now, cycles_done, position_m, last_task, tuple(self.generation),
-                             pending, tuple(arrived), step)
+            if v.success and v.generation_slot > generation[v.task]:
+                generation[v.task] = v.generation_slot
+        pending = tuple([Pending(v.task, v.generation_slot, P) for _, v, P in q]) if q else ()
+        # DecisionState(...) without the generated __new__'s call: one per decision epoch.
+        return _tuple_new(DecisionState, (now, cycles_done, position_m, last_task,
+                                          tuple(generation), pending, tuple(arrived), step))

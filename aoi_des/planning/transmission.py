@@ -37,8 +37,8 @@ References
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -95,6 +95,10 @@ class TransmissionProfile:
         hovers there from then on, sending ``tail_bits`` per slot.
     tail_bits : ndarray, shape (K,)
         Bits per slot at the final point [bit].
+    uploads : object
+        Memory of the materialized cycles' upload arrays on path 0, kept by
+        :func:`aoi_des.planning.cycle.build_cycle` (None until asked; a
+        function of the arrays above, which a profile never changes).
     """
 
     origin: FloatArray
@@ -106,6 +110,7 @@ class TransmissionProfile:
     cum_bits: FloatArray
     converged: NDArray[np.bool_]
     tail_bits: FloatArray
+    uploads: Any = field(default=None, repr=False, compare=False)
 
     def covers(self, need_bits: float, max_slots: int) -> bool:
         """Whether this one-path profile answers a request for ``need_bits`` within ``max_slots``.
@@ -148,7 +153,7 @@ class TransmissionProfile:
         """:meth:`delivery_offset` of one need on path 0, as a float (the same arithmetic)."""
         cum = self.cum_bits[:, 0]
         L = cum.shape[0] - 1
-        j = int(np.searchsorted(cum, need_bits * (1 - BITS_SLACK), side="left"))
+        j = int(cum.searchsorted(need_bits * (1 - BITS_SLACK), side="left"))
         if j <= L:
             return float(j)
         tail = float(self.tail_bits[0])

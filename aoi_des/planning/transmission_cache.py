@@ -214,6 +214,11 @@ class TransmissionCache:
             return False
         return bool(need_bits * (1 - BITS_SLACK) > max_slots * bound * (1 + 1e-9))
 
+    def slot_bits_bound(self, scenario: Scenario) -> float | None:
+        """The bound [bit per slot] of :meth:`cannot_deliver`, or None before it is armed."""
+        self._bind(scenario)
+        return self._slot_bits_bound(scenario)
+
     def _slot_bits_bound(self, scenario: Scenario) -> float | None:
         """The bound [bit per slot] of :meth:`cannot_deliver`, or None before it is armed."""
         if self._bits_bound is None:

@@ -483,3 +483,28 @@ def test_memory_summary_side_is_constant(paper_plan: Any, tmp_path: Path) -> Non
     side = _summary_side(processes.plan_file(paper_plan(6000, "dp"), tmp_path), 100_000)
     assert side["replications"] == [10_000, 100_000]
     assert side["met"] and side["growth_bytes"] <= side["growth_limit_bytes"]
+
+
+def test_memory_record_is_the_ratio_to_the_result_table(monkeypatch: pytest.MonkeyPatch,
+                                                        tmp_path: Path) -> None:
+    # The row's ratio is the larger engine's peak growth per replication over the result
+    # table's own bytes per replication, against 1.2 (fixed child records: no process).
+    from aoi_des.bench import memory
+    from aoi_des.bench.sizes import QUICK
+
+    def child(plan_path: Path, n: int, engine: str, keep: str = "rows") -> dict[str, Any]:
+        per = {"vectorized": 110, "des": 120}[engine] if keep == "rows" else 0
+        return {"hwm_before": 1000, "hwm": 1000 + per * n, "result_table_bytes": 100 * n,
+                "replications": n}
+
+    monkeypatch.setattr(memory, "memory_child", child)
+    monkeypatch.setattr(memory, "plan_file", lambda plan, tmp: tmp / "plan.pkl")
+    rec = memory.memory_per_replication(None, QUICK, tmp_path)  # type: ignore[arg-type]
+    assert rec["a"]["ratio_to_record"] == pytest.approx(1.1)
+    assert rec["b"]["ratio_to_record"] == pytest.approx(1.2)
+    assert rec["ratio"] == pytest.approx(1.2) and rec["target"] == memory.RECORD_RATIO_TARGET
+    assert rec["direction"] == "<=" and rec["met"] is (rec["ratio"] <= 1.2)
+    assert "x record" in table({"measurements": [rec], "machine": {
+        "cpu_model": "-", "cpu_count": 1, "platform": "-", "python": "-", "numpy": "-",
+        "simpy": "-", "load_average": None, "load_average_end": None},
+        "quick": True, "wall_time_s": 0.0})

@@ -85,3 +85,47 @@ def test_a_stored_plan_needs_its_scenario(paper_plan):
 def test_foreign_bytes_are_refused_with_the_field():
     with pytest.raises(SimulationError, match="payload"):
         decode_payload(b"not a payload")
+
+
+def _npz_payload(p) -> bytes:
+    """``p`` as a store written before the present format holds it: an ``.npz``."""
+    import io
+    import json
+
+    from aoi_des.engines import codec
+    arrays: dict[str, np.ndarray] = {}
+    meta = {"version": codec._VERSION, "kind": "plan",
+            "fields": codec._plan_parts(p, arrays), "info": None}
+    arrays["header"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    return buf.getvalue()
+
+
+def test_payloads_of_earlier_stores_still_decode(paper_plan):
+    sc, p = paper_plan
+    old = _npz_payload(p)
+    assert old[:2] == b"PK"  # a zip archive
+    back, _ = decode_payload(old, sc)
+    _same(p, back, "plan from an .npz")
+    _same(decode_payload(encode_payload(p), sc)[0], back, "both formats")
+
+
+def test_a_payload_naming_an_object_array_is_refused(paper_plan):
+    import json
+    import zlib
+
+    from aoi_des.engines import codec
+    _, p = paper_plan
+    good = encode_payload(payload(p, "vectorized", "mean"))
+    body = zlib.decompress(good[len(codec._MAGIC):])
+    n = int.from_bytes(body[:8], "little")
+    head = json.loads(body[8:8 + n])
+    head["arrays"][0][1] = "|O"
+    forged = json.dumps(head).encode()
+    data = codec._MAGIC + zlib.compress(len(forged).to_bytes(8, "little") + forged
+                                        + body[8 + n:])
+    with pytest.raises(SimulationError, match="payload"):
+        decode_payload(data)
+    with pytest.raises(SimulationError, match="payload"):
+        decode_payload(good[:-5])  # truncated

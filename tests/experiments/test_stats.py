@@ -137,3 +137,20 @@ def test_the_reliability_rule_reads_the_rarest_failure() -> None:
     old = SampleEstimator("naive", 5.0)(x)
     assert not old.reliable and "fewer than 30" in old.note
     assert flag(old) == old
+
+
+def _float_estimate(x: np.ndarray) -> str:
+    """The estimate of a float sample (the caller's array, numpy's own sums)."""
+    return repr(estimate(np.asarray(x, dtype=np.float64)))
+
+
+@pytest.mark.parametrize("n", [0, 1, 2, 3, 8, 9, 127, 129, 1000, 65536, 65537, 131081, 400_003])
+def test_integer_estimate_matches_numpy_sums_bit_for_bit(n: int) -> None:
+    # Integer totals are estimated from one float copy, their powers summed piece by
+    # piece as numpy's pairwise sum splits: the same numbers as on the float sample.
+    rng = np.random.default_rng(n)
+    for x in (rng.integers(4000, 9000, n), rng.geometric(0.01, n) * 37,
+              np.full(n, 5, dtype=np.int64), rng.integers(-50, 50, (n, 5))[:, 2]):
+        before = x.copy()
+        assert repr(estimate(x)) == _float_estimate(x)
+        assert np.array_equal(x, before)  # the caller's integers are left as they are

@@ -17,10 +17,11 @@ point, and
 
 Chunk sizing (one rule)
 -----------------------
-A job without a time estimate first runs a pilot chunk in-process
+A job without a time estimate first runs a pilot chunk
 (:data:`~aoi_des.engines.work.PILOT` replications for its engine, at most
 its checkpoint, a pool's the rest of one order; the results are kept) and
-is timed. Then every round cuts the missing work ``W`` (seconds, from
+is timed: in-process, or on the workers when more jobs than workers need
+one (a campaign's points). Then every round cuts the missing work ``W`` (seconds, from
 the measured CPU seconds per replication of each job) into chunks of
 ``clip(W / (4 workers), chunk_min_s, chunk_target_s)`` seconds -- at least
 four chunks per worker when there is enough work, long enough for the
@@ -370,7 +371,14 @@ class _Driver:
 
     # -- one round --------------------------------------------------------
     def _pilots(self, jobs: list[tuple[Job, int]]) -> None:
-        """In-process, timed pilot chunks of the jobs that have no time estimate."""
+        """Timed pilot chunks of the jobs that have no time estimate.
+
+        In-process, or on the workers when there are more such jobs than
+        workers (a campaign's points: a pilot of the vectorized engine may be
+        a point's whole checkpoint, so in-process pilots would leave the
+        workers idle while the parent simulates every point in turn).
+        """
+        calls: list[tuple[Job, tuple[Any, ...]]] = []
         for job, target in jobs:
             missing = self._missing(job, target)
             if not missing:
@@ -380,7 +388,15 @@ class _Driver:
             m = job.per_order
             # A pool's pilot is the rest of one order (its planning included).
             b = min(b, a + size) if m is None else min(b, (a // m + 1) * m)
-            out = _chunk_task(job.key, job.work, self.seed, a, b, self.trace, job.tilt)
+            calls.append((job, (job.key, job.work, self.seed, a, b, self.trace, job.tilt)))
+        if self.backend.parallel and len(calls) > self.backend.workers:
+            by_key = {job.key: job for job, _ in calls}
+            for key, a, b, res, elapsed, err in self.backend.map(_chunk_task,
+                                                                 [c for _, c in calls]):
+                self._accept(by_key[key], a, b, res, elapsed, err)
+            return
+        for job, c in calls:
+            out = _chunk_task(*c)
             self._accept(job, *out[1:])
 
     def _tasks(self, work: list[tuple[Job, int]]) -> tuple[list[tuple[Job, int, int]], float]:
@@ -434,6 +450,10 @@ class _Driver:
             job = jobs[key]
             if not job.failed:
                 self._accept(job, a, b, res, elapsed, err)
+            # The sink has copied what it keeps: the loop variable would keep
+            # the chunk alive while the next one is made (two chunks' working
+            # memory at once), or the last one while the rule judges.
+            del res
         self._judge()
 
     def _judge(self) -> None:

@@ -86,6 +86,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy.special import stdtrit
 
 from aoi_des.errors import SimulationError
@@ -260,7 +261,10 @@ def estimate(values: Any, confidence: float = 0.95) -> Estimate:
         unreliable): a zero-width interval is never presented as one.
     """
     confidence = _check_confidence(confidence)
-    x = np.asarray(values, dtype=np.float64).reshape(-1)
+    a = np.asarray(values)
+    if a.dtype != np.float64:
+        return _own_estimate(a.astype(np.float64).reshape(-1), confidence)
+    x = a.reshape(-1)  # the caller's floats: left as they are
     n = int(x.size)
     mean = float(np.mean(x)) if n else math.nan
     std = float(np.std(x, ddof=1)) if n >= 2 else math.nan
@@ -268,6 +272,48 @@ def estimate(values: Any, confidence: float = 0.95) -> Estimate:
     if n >= 3:
         d = x - mean
         gamma = skewness(n, float(np.dot(d, d)), float(np.sum(d * d * d)))
+    return moments_estimate(n, mean, std, confidence, gamma)
+
+
+#: Deviations summed per piece by :func:`_power_sum` (8 Ki floats: 64 KiB temporaries; at
+#: least numpy's pairwise block of 128, below which it does not halve).
+_PIECE = 1 << 13
+
+
+def _power_sum(d: NDArray[np.float64], power: int, start: int, n: int) -> float:
+    """``np.sum(p * p)`` (``power`` 2) or ``np.sum(p * p * p)`` (3) of ``p = d[start:start + n]``,
+    bit for bit, without the array of powers.
+
+    numpy sums a contiguous float64 array pairwise: it halves a run longer
+    than 128 at a multiple of 8 below its middle and adds the halves' sums.
+    Halving the same way down to pieces of at most :data:`_PIECE` and
+    summing each piece's powers with numpy is the same tree of additions.
+    """
+    if n <= _PIECE:
+        p = d[start:start + n]
+        return float(np.sum(p * p if power == 2 else p * p * p))
+    half = n // 2
+    half -= half % 8
+    return _power_sum(d, power, start, half) + _power_sum(d, power, start + half, n - half)
+
+
+def _own_estimate(x: NDArray[np.float64], confidence: float) -> Estimate:
+    """:func:`estimate` of a float copy of integer totals that it may overwrite.
+
+    The deviations ``d = x - mean`` take the copy's place, and their squares
+    and cubes are summed piece by piece (:func:`_power_sum`): one array of
+    the sample's size (8 bytes per replication) instead of three, the same
+    numbers as ``np.std(x, ddof=1)`` (the square root of the squares' sum
+    over ``n - 1``, from the same mean) and as :func:`estimate` on floats.
+    """
+    n = int(x.size)
+    mean = float(np.mean(x)) if n else math.nan
+    std = gamma = math.nan
+    if n >= 2:
+        d = np.subtract(x, mean, out=x)
+        std = math.sqrt(_power_sum(d, 2, 0, n) / (n - 1))
+        if n >= 3:
+            gamma = skewness(n, float(np.dot(d, d)), _power_sum(d, 3, 0, n))
     return moments_estimate(n, mean, std, confidence, gamma)
 
 
