@@ -243,17 +243,23 @@ def optimize_cycle_threshold(
 def _flight_and_upload(
     scenario: Scenario, task: int, start_m: FloatArray, start_slot: int, design: CycleDesign,
     cache: TransmissionCache | None,
-) -> tuple[FloatArray, TransmissionProfile, int]:
-    """The design's sensing flight [m], its transmission flight and the upload's slots."""
+) -> tuple[FloatArray, TransmissionProfile, int, float]:
+    """The design's sensing flight [m], its transmission flight, the upload's slots and the
+    sensing distance [m] (eq. (2)'s ``d``)."""
     sc = scenario
     cache = cache if cache is not None else TransmissionCache()
     k, w = design.flight_slots, design.attempts
     # geo.sensing_flight of k slots: the first k + 1 points of the longest
-    # useful one (a longer flight hovers above the target).
+    # useful one (a longer flight hovers above the target). Its distance to
+    # the target is the geometry's, computed as geo.distance_m computes it.
     longest = flight_geometry(sc, task, start_m, cache)
-    flight = (longest.positions_m[: k + 1] if k <= longest.kmax else
-              geo.sensing_flight(start_m, sc.task_positions_m[task], k, sc.step_m,
-                                 *envelope(sc)))
+    if k <= longest.kmax:
+        flight = longest.positions_m[: k + 1]
+        dist = float(longest.distance_m[k])
+    else:
+        flight = np.ascontiguousarray(geo.sensing_flight(
+            start_m, sc.task_positions_m[task], k, sc.step_m, *envelope(sc)))
+        dist = float(geo.distance_m(flight[-1], target_m(sc, task)))
     need = w * sc.sensing.data_per_attempt_bits
     g = start_slot + k + w * sc.sensing.attempt_slots
     prof = cache.profile(sc, flight[-1], need, max_slots=sc.horizon_slots - g)
@@ -263,7 +269,7 @@ def _flight_and_upload(
             "radio.snr_threshold_db", sc.radio.snr_threshold_db,
             f"task {task}: the transmission from the sensing point cannot carry the data "
             "(not met where the rate-gradient flight ends)")
-    return flight, prof, int(lam)
+    return flight, prof, int(lam), dist
 
 
 def build_cycle(
@@ -297,15 +303,13 @@ def build_cycle(
     sc = scenario
     t0 = sc.sensing.attempt_slots
     k, w = design.flight_slots, design.attempts
-    flight, prof, lam = _flight_and_upload(sc, task, start_m, start_slot, design, cache)
+    flight, prof, lam, dist = _flight_and_upload(sc, task, start_m, start_slot, design, cache)
     need = w * sc.sensing.data_per_attempt_bits
     g = start_slot + k + w * t0
-    xyz, slot_bits, slot_snr = _uploads(sc, prof, int(lam))
-    positions, bits, tx, snr = _cycle_arrays(np.ascontiguousarray(flight), int(w * t0), xyz,
-                                             slot_bits, slot_snr, int(lam))
-    tx_slots = g + tx
+    xyz, slot_bits, slot_snr = _uploads(sc, prof, lam)
+    positions, bits, tx_slots, tx_bits, snr = _cycle_arrays(flight, int(w * t0), xyz,
+                                                            slot_bits, slot_snr, lam, int(g))
     xi = sc.sensing.xi_per_m
-    dist = float(geo.distance_m(flight[-1], target_m(sc, task)))
     return Cycle(
         task=int(task),
         start_slot=int(start_slot),
@@ -322,7 +326,7 @@ def build_cycle(
         positions_m=positions,
         tx_slots=tx_slots,
         tx_snr_db=snr,
-        tx_bits=bits[tx],
+        tx_bits=tx_bits,
         average_gain=design.average_gain,
         iterations=design.iterations,
     )
@@ -396,13 +400,14 @@ def _upload_slots(s: FloatArray, z: FloatArray, origin: FloatArray, direction: F
 
 @kernel
 def _cycle_arrays(flight: FloatArray, hover: int, xyz: FloatArray, slot_bits: FloatArray,
-                  slot_snr: FloatArray, lam: int
-                  ) -> tuple[FloatArray, FloatArray, NDArray[np.int64], FloatArray]:
+                  slot_snr: FloatArray, lam: int, generation: int
+                  ) -> tuple[FloatArray, FloatArray, NDArray[np.int64], FloatArray, FloatArray]:
     """A cycle's arrays from its sensing flight and its upload's first ``lam`` slots.
 
     The positions at every instant (the flight's, ``hover`` instants at the
     sensing point, the upload's ``lam`` slots, :func:`_uploads`), the bits
-    of each upload slot, the offsets of the slots that carry data and
+    of each upload slot, the start instants of the slots that carry data
+    (the upload starts at the instant ``generation``), their bits and
     their mean SNR [dB].
     """
     k1 = flight.shape[0]
@@ -413,14 +418,16 @@ def _cycle_arrays(flight: FloatArray, hover: int, xyz: FloatArray, slot_bits: Fl
     positions[k1 + hover:] = xyz[1:lam + 1]
     bits = slot_bits[:lam].copy()
     tx = np.empty(lam, dtype=np.int64)
+    tx_bits = np.empty(lam)
     snr = np.empty(lam)
     n_tx = 0
     for j in range(lam):
         if bits[j] > 0:
-            tx[n_tx] = j
+            tx[n_tx] = generation + j
+            tx_bits[n_tx] = bits[j]
             snr[n_tx] = slot_snr[j]
             n_tx += 1
-    return positions, bits, tx[:n_tx].copy(), snr[:n_tx].copy()
+    return positions, bits, tx[:n_tx].copy(), tx_bits[:n_tx].copy(), snr[:n_tx].copy()
 
 
 OPTIMIZERS: dict[str, Callable[..., CycleDesign | None]] = {
@@ -538,10 +545,8 @@ def optimize_cycle_figures(
                                    method, cache)
     if design is None:
         return None
-    flight, prof, lam = _flight_and_upload(scenario, task, x0, start_slot, design, cache)
-    sense_pos = flight[-1]
+    _, prof, lam, dist = _flight_and_upload(scenario, task, x0, start_slot, design, cache)
     w = design.attempts
-    dist = float(geo.distance_m(sense_pos, target_m(scenario, task)))
     sensing = design.flight_slots + w * scenario.sensing.attempt_slots
     return CycleFigures(sensing + lam, sensing,
                         update_success_probability_kernel(dist, scenario.sensing.xi_per_m,
