@@ -158,8 +158,9 @@ class FlightGeometry:
         ``ln(1 - p)`` of one attempt at those distances (eq. (2)).
     """
 
-    __slots__ = ("_attempts", "_p_th", "_xi", "closest_log_failure", "closest_m", "distance_m",
-                 "kmax", "log_failure", "positions_m")
+    __slots__ = ("_attempts", "_attempts_some", "_p_th", "_shorter", "_xi",
+                 "attempt_cap", "closest_log_failure", "closest_m", "distance_m", "kmax",
+                 "log_failure", "positions_m")
 
     def __init__(self, positions_m: FloatArray, distance_m: FloatArray, kmax: int,
                  closest_m: FloatArray, log_failure: FloatArray,
@@ -169,6 +170,11 @@ class FlightGeometry:
         self.closest_log_failure = closest_log_failure
         self._xi, self._p_th = xi_per_m, p_th
         self._attempts: NDArray[np.int64] | None = None
+        self._attempts_some: dict[int, int] = {}
+        self._shorter: NDArray[np.int64] | None = None
+        #: Memory of the paper's sensing step (:mod:`aoi_des.planning.cycle_paper`):
+        #: the most attempts its enumeration needs, a function of the geometry.
+        self.attempt_cap: int | None = None
         for a in (positions_m, distance_m, closest_m, log_failure, closest_log_failure):
             a.flags.writeable = False
 
@@ -182,10 +188,26 @@ class FlightGeometry:
         return self._attempts
 
     def attempts_at(self, k: int) -> int:
-        """``attempts[k]`` alone (the paper's method asks for a few of the array)."""
-        if self._attempts is not None:
-            return int(self._attempts[k])
-        return int(attempts_needed_kernel(float(self.distance_m[k]), self._xi, self._p_th))
+        """``attempts[k]`` alone (the paper's method asks for a few of the array, remembered)."""
+        w = self._attempts_some.get(k)
+        if w is None:
+            w = (int(self._attempts[k]) if self._attempts is not None else
+                 int(attempts_needed_kernel(float(self.distance_m[k]), self._xi, self._p_th)))
+            self._attempts_some[k] = w
+        return w
+
+    def shorter_flights(self) -> NDArray[np.int64]:
+        """The flight slots the paper's first step tries when the longest flight fails.
+
+        A coarse grid of 17 flight times from ``kmax`` to 0, rounded to whole
+        slots, distinct, longest first (``kmax`` itself first); computed once.
+        """
+        if self._shorter is None:
+            grid = np.unique(np.linspace(self.kmax, 0, 17).round().astype(np.int64))[::-1]
+            grid = np.ascontiguousarray(grid)
+            grid.flags.writeable = False
+            self._shorter = grid
+        return self._shorter
 
 
 @kernel

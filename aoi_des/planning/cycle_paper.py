@@ -45,16 +45,21 @@ def _with_iterations(design: CycleDesign, iterations: int) -> CycleDesign:
 
 def _paper_initial_design(f: SensingFlight) -> CycleDesign | None:
     """Step 1 of the paper's method: fly to the target, fewest attempts meeting ``p_th``."""
-    current = f.evaluate(f.kmax, f.geometry.attempts_at(f.kmax))
-    if current is not None:
-        return current
-    # Not even the closest sensing point delivers in time (the horizon is
-    # about to end): try shorter flights, on a coarse grid of flight times
-    # (each candidate costs a transmission flight). Those that evaluate would
-    # refuse before flying are skipped (most of them, at the end of a horizon).
-    grid = np.unique(np.linspace(f.kmax, 0, 17).round().astype(np.int64))[::-1]
-    for k, ok in zip(grid.tolist(), f.may_deliver(grid).tolist(), strict=True):
-        if not ok:
+    # Not even the closest sensing point may deliver in time (the horizon is
+    # about to end): then shorter flights are tried, on a coarse grid of
+    # flight times (each candidate costs a transmission flight). The
+    # candidates that evaluate would refuse before flying are skipped (most
+    # of them, at the end of a horizon), the longest flight among them: it
+    # is the grid's first, checked as evaluate checks it.
+    grid = f.geometry.shorter_flights()
+    ok = f.may_deliver(grid)
+    if ok[0]:
+        current = f.evaluate(f.kmax, f.geometry.attempts_at(f.kmax))
+        if current is not None:
+            return current
+        ok = f.may_deliver(grid)  # as armed after its flight
+    for k, fits in zip(grid.tolist(), ok.tolist(), strict=True):
+        if not fits:
             continue
         current = f.evaluate(k, f.geometry.attempts_at(k))
         if current is not None:
@@ -66,19 +71,31 @@ def _sensing_times(f: SensingFlight, transmission_slots: float) -> FloatArray:
     """The sensing times ``T_s`` [slots] the sensing step enumerates (empty when none fits).
 
     Up to the remaining horizon, and no more attempts than make ``P`` round
-    to 1 at the closest point.
+    to 1 at the closest point (:func:`_last_sensing_time`).
+    """
+    return np.arange(f.scenario.sensing.attempt_slots,
+                     _last_sensing_time(f, transmission_slots) + 1, dtype=float)
+
+
+def _last_sensing_time(f: SensingFlight, transmission_slots: float) -> int:
+    """The last sensing time [slots] of :func:`_sensing_times` (below ``t0``: none fits).
+
+    The remaining horizon, or the flight to the closest point and the most
+    attempts worth making (those that make ``P`` round to 1 there, or the
+    fewest meeting ``p_th`` at the start), plus one attempt; the attempts, a
+    function of the flight's geometry alone, are remembered on it.
     """
     sc = f.scenario
-    T, t0 = sc.horizon_slots, sc.sensing.attempt_slots
-    xi = sc.sensing.xi_per_m
-    dist, kmax = f.distance_m, f.kmax
-    p_best = float(attempt_success_probability(dist[kmax], xi))
-    wcap_close = math.ceil(math.log(P_ROUNDS_TO_ONE) / math.log1p(-min(p_best, 1 - 1e-16))) \
-        if p_best < 1 else 1
-    w_far = f.geometry.attempts_at(0)
-    ts_max = int(min(T - f.start_slot - transmission_slots,
-                     kmax + max(wcap_close, w_far) * t0 + t0))
-    return np.arange(t0, ts_max + 1, dtype=float)
+    t0 = sc.sensing.attempt_slots
+    g = f.geometry
+    cap = g.attempt_cap
+    if cap is None:
+        p_best = float(attempt_success_probability(g.distance_m[g.kmax], sc.sensing.xi_per_m))
+        wcap_close = math.ceil(math.log(P_ROUNDS_TO_ONE) / math.log1p(-min(p_best, 1 - 1e-16))) \
+            if p_best < 1 else 1
+        cap = g.attempt_cap = max(wcap_close, g.attempts_at(0))
+    return int(min(sc.timing.horizon_slots - f.start_slot - transmission_slots,
+                   g.kmax + cap * t0 + t0))
 
 
 def _step_designs(f: SensingFlight, Ts: FloatArray, transmission_slots: float
@@ -431,17 +448,46 @@ def _paper_sensing_step(f: SensingFlight, transmission_slots: float) -> tuple[in
     (:func:`_best_row`; on the paper scenario about one row in twelve). The
     rows left out are below the best, so the pick is the one of the full
     enumeration (the equation is solved element by element: a subset gives
-    the same numbers).
+    the same numbers). The sensing times and the constants of
+    :func:`_step_constants` are laid out in the compiled call
+    (:func:`_best_step_row`).
     """
-    Ts = _sensing_times(f, transmission_slots)
-    if not len(Ts):
+    sc = f.scenario
+    t0 = sc.sensing.attempt_slots
+    ts_max = _last_sensing_time(f, transmission_slots)
+    if ts_max < t0:
         return None
-    c, x, done = _step_constants(f, Ts, transmission_slots)
-    i, k, w, _ = _best_row(c, f.geometry.log_failure, f.geometry.closest_log_failure, x, done,
-                           Ts)
+    g = f.geometry
+    d0 = float(g.distance_m[0])
+    x, done = f.cache.flight_time_memory(sc, d0, ts_max + 1)
+    sens = sc.sensing
+    i, k, w = _best_step_row(g.log_failure, g.closest_log_failure, x, done,
+                             sc.timing.horizon_slots, t0, sens.p_th, g.kmax, f.start_slot,
+                             f.previous_generation, transmission_slots, d0, sens.xi_per_m,
+                             sc.step_m, ts_max)
     if i < 0:
         return None
-    return int(k), int(w)
+    return k, w
+
+
+@kernel
+def _best_step_row(log_failure: FloatArray, closest_log_failure: FloatArray, x: FloatArray,
+                   done: NDArray[np.bool_], T: float, t0: float, p_th: float, kmax: float,
+                   start: float, g_prev: float, Tt: float, d0: float, xi: float, step: float,
+                   ts_max: int) -> tuple[int, int, int]:
+    """:func:`_best_row` of the sensing times ``t0..ts_max`` [slots]: ``(row, k, omega)``.
+
+    The sensing times as :func:`_sensing_times` lays them out and the
+    constants as :func:`_step_constants` does (every one a float).
+    """
+    Ts = np.empty(max(int(ts_max) - int(t0) + 1, 0))
+    for r in range(Ts.shape[0]):
+        Ts[r] = float(int(t0) + r)
+    c = np.empty(10)
+    c[0], c[1], c[2], c[3], c[4] = float(T), float(t0), float(p_th), float(kmax), float(start)
+    c[5], c[6], c[7], c[8], c[9] = float(g_prev), float(Tt), float(d0), float(xi), float(step)
+    i, k, w, _ = _best_row(c, log_failure, closest_log_failure, x, done, Ts)
+    return i, k, w
 
 
 def optimize_cycle_paper(
