@@ -94,6 +94,8 @@ def _last_sensing_time(f: SensingFlight, transmission_slots: float) -> int:
         wcap_close = math.ceil(math.log(P_ROUNDS_TO_ONE) / math.log1p(-min(p_best, 1 - 1e-16))) \
             if p_best < 1 else 1
         cap = g.attempt_cap = max(wcap_close, g.attempts_at(0))
+        # Every sensing time the step can ask for: the tighter bounds' memory.
+        g.tight_memory = np.full(g.kmax + cap * t0 + t0 + 1, np.nan)
     return int(min(sc.timing.horizon_slots - f.start_slot - transmission_slots,
                    g.kmax + cap * t0 + t0))
 
@@ -253,6 +255,29 @@ def _tight_probability(c: FloatArray, closest_log_failure: FloatArray, ts_r: flo
 
 
 @kernel
+def _tight_probability_at(c: FloatArray, closest_log_failure: FloatArray, memory: FloatArray,
+                          ts_r: float) -> float:
+    """:func:`_tight_probability`, remembered in ``memory`` by sensing time (nan: not yet).
+
+    It is a function of the flight's geometry (``closest_log_failure``,
+    ``t0``, ``kmax``) and the sensing time alone, not of the cycle's start,
+    previous generation or transmission time: every cycle that starts from
+    the same point for the same task shares it (the geometry's memory,
+    :meth:`~aoi_des.planning.cycle_design.FlightGeometry.tight_memory`).
+    Sensing times past the end of ``memory`` are computed each time.
+    """
+    j = int(ts_r)
+    if j < memory.shape[0]:
+        P = memory[j]
+        if not math.isnan(P):
+            return P
+        P = _tight_probability(c, closest_log_failure, ts_r)
+        memory[j] = P
+        return P
+    return _tight_probability(c, closest_log_failure, ts_r)
+
+
+@kernel
 def _tight_gain_bound(c: FloatArray, closest_log_failure: FloatArray, ts_r: float) -> float:
     """A tighter upper bound than :func:`_gain_bounds`'s on the ``G_avg`` of one row [slots].
 
@@ -271,6 +296,37 @@ def _tight_gain_bound(c: FloatArray, closest_log_failure: FloatArray, ts_r: floa
     return _bound_of_row(c, P * (1 + 1e-12), ts_r)
 
 
+@kernel
+def _bound_of_block_span(c: FloatArray, P: float, ts_a: float, ts_b: float) -> float:
+    """An upper bound on :func:`_bound_of_span` [slots], in O(1) operations.
+
+    Eq. (13)'s three factors bounded one by one over the sensing times
+    ``ts_a..ts_b``: the age factor ``g - g_prev`` at ``ts_b`` (it grows with
+    ``T_s``), ``T - d + 1`` and the duration ``D`` at ``ts_a`` (``d`` and
+    ``D`` grow with ``T_s``). Each factor is computed as
+    :func:`_bound_of_span` computes it, and rounding is monotone, so the
+    product bounds every computed ``max(G_avg, 0)`` of the span: a feasible
+    sensing time with a positive age factor has ``0 <= P (g - g_prev) <=
+    P (g_b - g_prev)``, ``1 <= T - d + 1 <= T - d_a + 1`` and ``D >= D_a >
+    0``. ``-inf`` when ``ts_a`` is not feasible (then none is: ``d`` only
+    grows); :func:`_bound_of_span` itself when ``D_a`` is not positive or
+    the product not finite.
+    """
+    T, p_th, start, g_prev, Tt = c[0], c[2], c[4], c[5], c[6]
+    if not P >= p_th:
+        return -math.inf
+    D = ts_a + Tt
+    d = start + D
+    if not (math.isfinite(D) and D > 0):
+        return _bound_of_span(c, P, ts_a, ts_b)
+    if not d <= T:
+        return -math.inf
+    G = P * ((start + ts_b) - g_prev) * (T - d + 1) / D
+    if not math.isfinite(G):
+        return _bound_of_span(c, P, ts_a, ts_b)
+    return max(G, 0.0)
+
+
 #: Sensing times per block of the sensing step's first bounds (:func:`_block_bound`).
 ROW_BLOCK = 32
 
@@ -285,14 +341,22 @@ def _block_bound(c: FloatArray, closest_log_failure: FloatArray, Ts: FloatArray,
     its last row, ``T_s = Ts[hi - 1]``: ``P`` is at most the last row's
     bound on ``P`` (:func:`_gain_bounds`'s, or with ``tight``
     :func:`_tight_gain_bound`'s; each grows with ``T_s``), and the bound is
-    :func:`_bound_of_row`'s at that ``P`` over the sensing times of all
-    the rows (the same arithmetic, monotone in ``P``): at least every
-    row's own bound of the same kind.
+    :func:`_bound_of_block_span`'s at that ``P`` over the sensing times of
+    all the rows (at least :func:`_bound_of_row`'s of each, whose
+    arithmetic is monotone in ``P``): at least every row's own bound of the
+    same kind.
     """
+    return _block_bound_at(c, closest_log_failure, np.empty(0), Ts, lo, hi, tight)
+
+
+@kernel
+def _block_bound_at(c: FloatArray, closest_log_failure: FloatArray, memory: FloatArray,
+                    Ts: FloatArray, lo: int, hi: int, tight: bool) -> float:
+    """:func:`_block_bound`, the tight ``P`` through :func:`_tight_probability_at`'s memory."""
     ts_hi = Ts[hi - 1]
-    P = _tight_probability(c, closest_log_failure, ts_hi) if tight \
+    P = _tight_probability_at(c, closest_log_failure, memory, ts_hi) if tight \
         else _cheap_probability(c, closest_log_failure, ts_hi)
-    return _bound_of_span(c, P * (1 + 1e-12), Ts[lo] - c[1] + 1.0, ts_hi)
+    return _bound_of_block_span(c, P * (1 + 1e-12), Ts[lo] - c[1] + 1.0, ts_hi)
 
 
 @kernel
@@ -350,7 +414,7 @@ _BLOCK, _BLOCK_TIGHT, _ROW, _ROW_TIGHT = 0, 1, 2, 3
 
 @kernel
 def _best_row(c: FloatArray, log_failure: FloatArray, closest_log_failure: FloatArray,
-              x: FloatArray, done: NDArray[np.bool_], Ts: FloatArray
+              x: FloatArray, done: NDArray[np.bool_], Ts: FloatArray, memory: FloatArray
               ) -> tuple[int, int, int, int]:
     """The row of largest ``G_avg`` (the first of equals), solving the rows by falling bound.
 
@@ -364,7 +428,8 @@ def _best_row(c: FloatArray, log_failure: FloatArray, closest_log_failure: Float
     of the entries it came from (each bounds it). Every row left out has a
     smaller gain than the best, and every row that could equal it was
     solved, so the pick is the full enumeration's. Returns ``(row, k,
-    omega, solved)``, ``row = -1`` when no row has a finite gain.
+    omega, solved)``, ``row = -1`` when no row has a finite gain. ``memory``
+    remembers the tighter bounds' ``P`` (:func:`_tight_probability_at`).
     """
     n = Ts.shape[0]
     consecutive = n == 0 or Ts[n - 1] - Ts[0] == n - 1
@@ -375,7 +440,8 @@ def _best_row(c: FloatArray, log_failure: FloatArray, closest_log_failure: Float
     items = np.empty(cap, dtype=np.int64)
     size = 0
     for b in range(n_blocks):
-        key = _block_bound(c, closest_log_failure, Ts, b * block, min(n, (b + 1) * block), False)
+        key = _block_bound_at(c, closest_log_failure, memory, Ts, b * block,
+                              min(n, (b + 1) * block), False)
         if key > -math.inf:
             keys[size], items[size] = key, 4 * b + _BLOCK
             size += 1
@@ -403,11 +469,12 @@ def _best_row(c: FloatArray, log_failure: FloatArray, closest_log_failure: Float
                 v = min(key, _bound_of_row(c, P * (1 + 1e-12), Ts[r]))
                 size = _push_live(keys, items, size, v, 4 * r + _ROW, best_G)
         elif kind == _BLOCK:
-            v = _block_bound(c, closest_log_failure, Ts, i * block, min(n, (i + 1) * block),
-                             True)
+            v = _block_bound_at(c, closest_log_failure, memory, Ts, i * block,
+                                min(n, (i + 1) * block), True)
             size = _push_live(keys, items, size, min(key, v), 4 * i + _BLOCK_TIGHT, best_G)
         else:
-            v = _tight_gain_bound(c, closest_log_failure, Ts[i])
+            P = _tight_probability_at(c, closest_log_failure, memory, Ts[i])
+            v = _bound_of_row(c, P * (1 + 1e-12), Ts[i])  # _tight_gain_bound's
             size = _push_live(keys, items, size, min(key, v), 4 * i + _ROW_TIGHT, best_G)
     return best_i, best_k, best_w, solved
 
@@ -461,7 +528,7 @@ def _paper_sensing_step(f: SensingFlight, transmission_slots: float) -> tuple[in
     d0 = float(g.distance_m[0])
     x, done = f.cache.flight_time_memory(sc, d0, ts_max + 1)
     sens = sc.sensing
-    i, k, w = _best_step_row(g.log_failure, g.closest_log_failure, x, done,
+    i, k, w = _best_step_row(g.log_failure, g.closest_log_failure, x, done, g.tight_memory,
                              sc.timing.horizon_slots, t0, sens.p_th, g.kmax, f.start_slot,
                              f.previous_generation, transmission_slots, d0, sens.xi_per_m,
                              sc.step_m, ts_max)
@@ -472,13 +539,14 @@ def _paper_sensing_step(f: SensingFlight, transmission_slots: float) -> tuple[in
 
 @kernel
 def _best_step_row(log_failure: FloatArray, closest_log_failure: FloatArray, x: FloatArray,
-                   done: NDArray[np.bool_], T: float, t0: float, p_th: float, kmax: float,
-                   start: float, g_prev: float, Tt: float, d0: float, xi: float, step: float,
-                   ts_max: int) -> tuple[int, int, int]:
+                   done: NDArray[np.bool_], memory: FloatArray, T: float, t0: float,
+                   p_th: float, kmax: float, start: float, g_prev: float, Tt: float, d0: float,
+                   xi: float, step: float, ts_max: int) -> tuple[int, int, int]:
     """:func:`_best_row` of the sensing times ``t0..ts_max`` [slots]: ``(row, k, omega)``.
 
     The sensing times as :func:`_sensing_times` lays them out and the
-    constants as :func:`_step_constants` does (every one a float).
+    constants as :func:`_step_constants` does (every one a float);
+    ``memory`` that of :func:`_tight_probability_at` for this flight.
     """
     Ts = np.empty(max(int(ts_max) - int(t0) + 1, 0))
     for r in range(Ts.shape[0]):
@@ -486,7 +554,7 @@ def _best_step_row(log_failure: FloatArray, closest_log_failure: FloatArray, x: 
     c = np.empty(10)
     c[0], c[1], c[2], c[3], c[4] = float(T), float(t0), float(p_th), float(kmax), float(start)
     c[5], c[6], c[7], c[8], c[9] = float(g_prev), float(Tt), float(d0), float(xi), float(step)
-    i, k, w, _ = _best_row(c, log_failure, closest_log_failure, x, done, Ts)
+    i, k, w, _ = _best_row(c, log_failure, closest_log_failure, x, done, Ts, memory)
     return i, k, w
 
 
