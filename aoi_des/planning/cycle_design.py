@@ -27,6 +27,7 @@ from aoi_des.model import geometry as geo
 from aoi_des.model.arrays import FloatArray
 from aoi_des.model.jit import kernel, python_max, python_min
 from aoi_des.model.sensing import attempts_needed_kernel, log_failure_kernel
+from aoi_des.planning.transmission import delivery_offset_kernel
 from aoi_des.planning.transmission_cache import TransmissionCache
 
 if TYPE_CHECKING:
@@ -397,25 +398,27 @@ class SensingFlight:
         and a design that reaches it gets its exact figures.
         """
         sc = self.scenario
-        T = sc.horizon_slots
-        t0 = sc.sensing.attempt_slots
-        if self.start_slot + k + w * t0 >= T:
+        T = sc.timing.horizon_slots
+        sensing = sc.sensing
+        Ts = k + w * sensing.attempt_slots
+        budget = T - self.start_slot - Ts
+        if budget <= 0:  # no generation before T
             return None
         P = self.success_probability(k, w)
-        if P < sc.sensing.p_th:
+        if P < sensing.p_th:
             return None
-        need = w * sc.sensing.data_per_attempt_bits
-        budget = T - self.start_slot - k - w * t0
-        Ts = k + w * t0
+        need = w * sensing.data_per_attempt_bits
         if at_least is not None:
             budget = min(budget, self._slots_to_reach(P, Ts, budget, at_least))
-        if budget < 1 or self.cache.cannot_deliver(sc, need, budget):
+        cache = self.cache
+        if budget < 1 or cache.cannot_deliver(sc, need, budget):
             return None
-        prof = self.cache.profile(sc, self.positions_m[k], need, max_slots=budget, give_up=True)
+        prof = cache.profile(sc, self.geometry.positions_m[k], need, max_slots=budget,
+                             give_up=True)
         if not prof.covers(need, budget):
             return None  # the flight gave up: the data cannot be sent within the budget
-        tt = prof.delivery_offset_scalar(need)
-        G = _average_gain_scalar(P, Ts, Ts + tt, self.start_slot, self.previous_generation, T)
+        tt, G = _upload_gain(prof.cum_bits[:, 0], float(prof.tail_bits[0]), float(need), P, Ts,
+                             self.start_slot, self.previous_generation, T)
         if not math.isfinite(G) or (at_least is not None and G < at_least):
             return None
         return CycleDesign(k, w, tt, P, G, iterations)
@@ -451,6 +454,20 @@ class SensingFlight:
         return int(_slots_to_reach(float(P), int(Ts), int(budget), float(at_least),
                                    int(self.start_slot), float(self.previous_generation),
                                    int(self.scenario.horizon_slots)))
+
+
+@kernel
+def _upload_gain(cum_bits: FloatArray, tail_bits: float, need_bits: float, P: float, Ts: int,
+                 start_slot: int, previous_generation: float, horizon: int
+                 ) -> tuple[float, float]:
+    """``(T_t, G_avg)`` [slots] of a design whose upload the running sums ``cum_bits`` carry.
+
+    :meth:`~aoi_des.planning.transmission.TransmissionProfile.delivery_offset_scalar`
+    of the need (:func:`~aoi_des.planning.transmission.delivery_offset_kernel`)
+    and :func:`_average_gain_scalar` of the design, in one compiled call.
+    """
+    tt = delivery_offset_kernel(cum_bits, tail_bits, need_bits)
+    return tt, _average_gain_scalar(P, Ts, Ts + tt, start_slot, previous_generation, horizon)
 
 
 @kernel

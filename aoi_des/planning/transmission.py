@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -150,16 +150,10 @@ class TransmissionProfile:
         return out if path is None else out[:, 0]
 
     def delivery_offset_scalar(self, need_bits: float) -> float:
-        """:meth:`delivery_offset` of one need on path 0, as a float (the same arithmetic)."""
-        cum = self.cum_bits[:, 0]
-        L = cum.shape[0] - 1
-        j = int(cum.searchsorted(need_bits * (1 - BITS_SLACK), side="left"))
-        if j <= L:
-            return float(j)
-        tail = float(self.tail_bits[0])
-        if not tail > 0:
-            return math.inf
-        return float(L + math.ceil((need_bits - float(cum[L])) / tail - 1e-12))
+        """:meth:`delivery_offset` of one need on path 0, as a float (the same arithmetic,
+        compiled: :func:`delivery_offset_kernel`)."""
+        return delivery_offset_kernel(self.cum_bits[:, 0], float(self.tail_bits[0]),
+                                      float(need_bits))
 
     def position(self, path: int, instant: int) -> FloatArray:
         """``positions(path, instant)[-1]``: the position [m] at one instant, shape (3,)."""
@@ -176,6 +170,27 @@ class TransmissionProfile:
         z = self.z[idx, path]
         xy = self.origin[None, :2] + s[:, None] * self.direction[path][None, :]
         return np.column_stack([xy, z])
+
+
+@kernel
+def delivery_offset_kernel(cum_bits: FloatArray, tail_bits: float, need_bits: float) -> float:
+    """Slots [slots] from the start of one path's upload to its delivery of ``need_bits`` [bit].
+
+    :meth:`TransmissionProfile.delivery_offset` of one need on one path, on
+    its running sums ``cum_bits`` (instants ``0..L``) and tail ``tail_bits``
+    [bit per slot]: the first instant whose sum reaches the need (with the
+    relative slack ``BITS_SLACK``), else ``L`` plus the tail's slots, ``inf``
+    without a tail.
+    """
+    L = cum_bits.shape[0] - 1
+    j = np.searchsorted(cum_bits, need_bits * (1 - BITS_SLACK), side="left")
+    if j <= L:
+        return float(j)
+    if not tail_bits > 0:
+        return math.inf
+    # float(L + math.ceil(x)) of the integer L and the float x: the same one
+    # rounding of the exact sum.
+    return float(L) + np.ceil((need_bits - cum_bits[L]) / tail_bits - 1e-12)
 
 
 def transmission_profile(
@@ -310,9 +325,42 @@ def _keep_separation(ns: FloatArray, nz: FloatArray, s: FloatArray, z: FloatArra
     return np.where(too_far, s + (ns - s) * fac, ns), np.where(too_far, z + (nz - z) * fac, nz)
 
 
+class FlightConstants(NamedTuple):
+    """What the compiled flight (:func:`_fly`) reads of a scenario, laid out once.
+
+    A function of the scenario's link, channel, envelope and step: not of
+    its horizon. A :class:`~aoi_des.planning.transmission_cache.TransmissionCache`
+    keeps its scenario's (:func:`flight_constants`).
+    """
+
+    kind: int
+    channel: FloatArray
+    link: FloatArray
+    origin: FloatArray
+    bs_x: float
+    bs_y: float
+
+
+def flight_constants(scenario: Scenario) -> FlightConstants:
+    """:class:`FlightConstants` of ``scenario``: ``(kind, channel)`` of the compiled pathloss,
+    :func:`_fly`'s ``link`` array and the antenna position [m]."""
+    bx, by, zb = (float(c) for c in scenario.bs.position_m)
+    kind, channel = scenario.channel_model.kernel_parameters()
+    r = scenario.radio
+    link = np.array([zb, r.tx_power_dbm, r.noise_dbm, r.snr_threshold_db, r.bandwidth_hz,
+                     scenario.timing.slot_s, scenario.uav.min_height_m,
+                     scenario.uav.max_height_m, scenario.bs.min_separation_m, scenario.step_m,
+                     GRADIENT_STEP_M], dtype=float)
+    link.flags.writeable = False
+    origin = scenario.bs_position_m.copy()
+    origin.flags.writeable = False
+    return FlightConstants(kind, channel, link, origin, bx, by)
+
+
 def transmission_profile_scalar(
     scenario: Scenario, start_m: FloatArray, need_bits: float, max_slots: int, *,
     resume: TransmissionProfile | None = None, give_up_bits: float | None = None,
+    constants: FlightConstants | None = None,
 ) -> TransmissionProfile:
     """One transmission flight, compiled: :func:`transmission_profile` for K = 1.
 
@@ -341,6 +389,8 @@ def transmission_profile_scalar(
         not deliver by ``max_slots`` stops early, one that would is flown
         as without it. The result is then the flight's prefix, and
         :meth:`TransmissionProfile.covers` the request is False.
+    constants : FlightConstants, optional
+        :func:`flight_constants` of ``scenario`` (computed when not given).
 
     Returns
     -------
@@ -357,16 +407,10 @@ def transmission_profile_scalar(
     the last bit (``tests/planning/test_plan_identity.py``); ``_fly.py_func``
     runs it as Python.
     """
-    bx, by, zb = (float(c) for c in scenario.bs.position_m)
-    rx, ry = float(start_m[0]) - bx, float(start_m[1]) - by
+    k = constants if constants is not None else flight_constants(scenario)
+    rx, ry = float(start_m[0]) - k.bs_x, float(start_m[1]) - k.bs_y
     s0 = python_hypot(rx, ry)
     direction = np.array([[rx / s0, ry / s0]]) if s0 > 0 else np.array([[1.0, 0.0]])
-    kind, channel = scenario.channel_model.kernel_parameters()
-    r = scenario.radio
-    link = np.array([zb, r.tx_power_dbm, r.noise_dbm, r.snr_threshold_db, r.bandwidth_hz,
-                     scenario.timing.slot_s, scenario.uav.min_height_m,
-                     scenario.uav.max_height_m, scenario.bs.min_separation_m, scenario.step_m,
-                     GRADIENT_STEP_M], dtype=float)
     if resume is None:
         s_in, z_in = np.array([s0]), np.array([float(start_m[2])])
         bits_in = snr_in = np.zeros(0)
@@ -376,11 +420,11 @@ def transmission_profile_scalar(
         bits_in, snr_in, cum_in = resume.bits[:, 0], resume.snr_db[:, 0], resume.cum_bits[:, 0]
     cap = math.inf if give_up_bits is None else give_up_bits * (1 + 1e-9)
     s, z, bits, snr, cum, converged, tail = _fly(
-        kind, channel, link, np.ascontiguousarray(s_in), np.ascontiguousarray(z_in),
+        k.kind, k.channel, k.link, np.ascontiguousarray(s_in), np.ascontiguousarray(z_in),
         np.ascontiguousarray(bits_in), np.ascontiguousarray(snr_in),
         np.ascontiguousarray(cum_in), float(need_bits), int(max_slots), cap)
     return TransmissionProfile(
-        origin=scenario.bs_position_m.copy(), direction=direction,
+        origin=k.origin.copy(), direction=direction,
         s=s[:, None], z=z[:, None], bits=bits[:, None], snr_db=snr[:, None],
         cum_bits=cum[:, None], converged=np.array([converged]), tail_bits=np.array([tail]))
 
@@ -519,7 +563,10 @@ def _fly(kind: int, channel: FloatArray, link: FloatArray, s_in: FloatArray, z_i
 __all__ = [
     "BOUND_MARGIN_DB",
     "GRADIENT_STEP_M",
+    "FlightConstants",
     "TransmissionProfile",
+    "delivery_offset_kernel",
+    "flight_constants",
     "transmission_profile",
     "transmission_profile_scalar",
 ]

@@ -24,7 +24,9 @@ from aoi_des.model.arrays import FloatArray
 from aoi_des.model.sensing import optimal_flight_time
 from aoi_des.planning.transmission import (
     BOUND_MARGIN_DB,
+    FlightConstants,
     TransmissionProfile,
+    flight_constants,
     transmission_profile_scalar,
 )
 
@@ -99,6 +101,7 @@ class TransmissionCache:
         self._flight_times: OrderedDict[float, tuple[FloatArray, NDArray[np.bool_]]] = \
             OrderedDict()
         self._memo: OrderedDict[Hashable, Any] = OrderedDict()
+        self._constants: FlightConstants | None = None
 
     def __len__(self) -> int:
         return len(self._profiles)
@@ -117,6 +120,7 @@ class TransmissionCache:
         self._undelivered = False
         self._flight_times.clear()
         self._memo.clear()
+        self._constants = None
 
     def remember(self, scenario: Scenario, key: Hashable, compute: Callable[[], _T], *,
                  any_horizon: bool = False) -> _T:
@@ -262,8 +266,11 @@ class TransmissionCache:
             return prof
         self.misses += 1
         bound = self._slot_bits_bound(scenario) if give_up else None
+        if self._constants is None:
+            self._constants = flight_constants(scenario)  # none depends on the horizon
         prof = transmission_profile_scalar(scenario, np.asarray(start_m, dtype=float), need_bits,
-                                           max_slots, resume=prof, give_up_bits=bound)
+                                           max_slots, resume=prof, give_up_bits=bound,
+                                           constants=self._constants)
         self._undelivered = self._undelivered or bool(prof.cum_bits[-1, 0] < need_bits
                                                      and not prof.converged[0])
         self._profiles[key] = prof
