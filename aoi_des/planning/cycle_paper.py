@@ -45,21 +45,16 @@ def _with_iterations(design: CycleDesign, iterations: int) -> CycleDesign:
 
 def _paper_initial_design(f: SensingFlight) -> CycleDesign | None:
     """Step 1 of the paper's method: fly to the target, fewest attempts meeting ``p_th``."""
-    # Not even the closest sensing point may deliver in time (the horizon is
-    # about to end): then shorter flights are tried, on a coarse grid of
-    # flight times (each candidate costs a transmission flight). The
-    # candidates that evaluate would refuse before flying are skipped (most
-    # of them, at the end of a horizon), the longest flight among them: it
-    # is the grid's first, checked as evaluate checks it.
+    current = f.evaluate(f.kmax, f.geometry.attempts_at(f.kmax))
+    if current is not None:
+        return current
+    # Not even the closest sensing point delivers in time (the horizon is
+    # about to end): try shorter flights, on a coarse grid of flight times
+    # (each candidate costs a transmission flight). Those that evaluate would
+    # refuse before flying are skipped (most of them, at the end of a horizon).
     grid = f.geometry.shorter_flights()
-    ok = f.may_deliver(grid)
-    if ok[0]:
-        current = f.evaluate(f.kmax, f.geometry.attempts_at(f.kmax))
-        if current is not None:
-            return current
-        ok = f.may_deliver(grid)  # as armed after its flight
-    for k, fits in zip(grid.tolist(), ok.tolist(), strict=True):
-        if not fits:
+    for k, ok in zip(grid.tolist(), f.may_deliver(grid).tolist(), strict=True):
+        if not ok:
             continue
         current = f.evaluate(k, f.geometry.attempts_at(k))
         if current is not None:

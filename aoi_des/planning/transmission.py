@@ -473,6 +473,7 @@ def _fly(kind: int, channel: FloatArray, link: FloatArray, s_in: FloatArray, z_i
     zb, th, bw, slot = float(link[0]), float(link[3]), float(link[4]), float(link[5])
     h0, h1, sep, step = float(link[6]), float(link[7]), float(link[8]), float(link[9])
     h = float(link[10])
+    sep_out, step_far = sep * (1 + 1e-12), step * 1e6
     analytic = kind == AL_HOURANI_KERNEL
     flown = bits_in.shape[0]
     size = max(flown, min(max_slots, flown + 256))
@@ -522,11 +523,15 @@ def _fly(kind: int, channel: FloatArray, link: FloatArray, s_in: FloatArray, z_i
         ns = s + step * gs / norm
         nz = python_min(python_max(z + step * gz / norm, h0), h1)
         dz = nz - zb
-        r = python_hypot(ns, dz)
         # Outside the separation disc, the clipped point needs no push-out and
         # passes the checks below (r >= sep, h0 <= nz <= h1): they are made
         # only for a point that was pushed out or shortened to one step.
-        moved = r < sep
+        # python_hypot is within one ulp, so r >= max(|ns|, |dz|) (1 - 2^-52):
+        # a coordinate past sep_out puts the point outside, without r.
+        moved = abs(ns) < sep_out and abs(dz) < sep_out
+        if moved:
+            r = python_hypot(ns, dz)
+            moved = r < sep
         if moved:
             if r > 0:
                 ns, nz = ns * sep / r, zb + dz * sep / r
@@ -534,10 +539,16 @@ def _fly(kind: int, channel: FloatArray, link: FloatArray, s_in: FloatArray, z_i
             dz = nz - zb
             if python_hypot(ns, dz) < sep - 1e-9:
                 ns = (1.0 if ns >= 0 else -1.0) * math.sqrt(python_max(sep * sep - dz * dz, 0.0))
-        mv = python_hypot(ns - s, nz - z)
-        if mv > step * (1 + 1e-9):
-            ns, nz = s + (ns - s) * step / mv, z + (nz - z) * step / mv
-            moved = True
+        # A step not pushed out, from a point of the envelope, is one gradient
+        # step (the height clipped toward z): its length is step to within
+        # 2^-52 (|s| + |z| + 2 step) + 4 ulp, below the 1e-9 margin while
+        # |s| + |z| < 1e6 step, so it is never shortened: mv is computed only
+        # otherwise.
+        if moved or not (h0 <= z <= h1 and abs(s) + abs(z) < step_far):
+            mv = python_hypot(ns - s, nz - z)
+            if mv > step * (1 + 1e-9):
+                ns, nz = s + (ns - s) * step / mv, z + (nz - z) * step / mv
+                moved = True
         bad = moved and (python_hypot(ns, nz - zb) < sep - 1e-6 or nz < h0 - 1e-9
                          or nz > h1 + 1e-9)
         # The SNR (and gradient) at the accepted point is the next slot's:
