@@ -89,8 +89,6 @@ def _last_sensing_time(f: SensingFlight, transmission_slots: float) -> int:
         wcap_close = math.ceil(math.log(P_ROUNDS_TO_ONE) / math.log1p(-min(p_best, 1 - 1e-16))) \
             if p_best < 1 else 1
         cap = g.attempt_cap = max(wcap_close, g.attempts_at(0))
-        # Every sensing time the step can ask for: the tighter bounds' memory.
-        g.tight_memory = np.full(g.kmax + cap * t0 + t0 + 1, np.nan)
     return int(min(sc.timing.horizon_slots - f.start_slot - transmission_slots,
                    g.kmax + cap * t0 + t0))
 
@@ -495,6 +493,10 @@ def _step_gain_bounds(f: SensingFlight, Ts: FloatArray, transmission_slots: floa
     return _gain_bounds(c, f.geometry.closest_log_failure, np.asarray(Ts, dtype=float))
 
 
+#: The tighter bounds' memory of a flight asked for once: none (empty, so never written).
+_NO_MEMORY = np.empty(0)
+
+
 def _paper_sensing_step(f: SensingFlight, transmission_slots: float) -> tuple[int, int] | None:
     """Step 2 of the paper's method: the best (k, omega) for a fixed ``T_t``.
 
@@ -520,10 +522,18 @@ def _paper_sensing_step(f: SensingFlight, transmission_slots: float) -> tuple[in
     if ts_max < t0:
         return None
     g = f.geometry
+    memory = g.tight_memory
+    if memory is None:
+        # The first sensing step from this point: no memory (most flights of
+        # a DP's model are asked for once); from the second on, one for every
+        # sensing time the step can ask for.
+        memory = g.tight_memory = _NO_MEMORY
+    elif memory is _NO_MEMORY:
+        memory = g.tight_memory = np.full(g.kmax + g.attempt_cap * t0 + t0 + 1, np.nan)
     d0 = float(g.distance_m[0])
     x, done = f.cache.flight_time_memory(sc, d0, ts_max + 1)
     sens = sc.sensing
-    i, k, w = _best_step_row(g.log_failure, g.closest_log_failure, x, done, g.tight_memory,
+    i, k, w = _best_step_row(g.log_failure, g.closest_log_failure, x, done, memory,
                              sc.timing.horizon_slots, t0, sens.p_th, g.kmax, f.start_slot,
                              f.previous_generation, transmission_slots, d0, sens.xi_per_m,
                              sc.step_m, ts_max)
