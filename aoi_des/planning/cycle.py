@@ -307,8 +307,8 @@ def build_cycle(
     need = w * sc.sensing.data_per_attempt_bits
     g = start_slot + k + w * t0
     xyz, slot_bits, slot_snr = _uploads(sc, prof, lam)
-    positions, bits, tx_slots, tx_bits, snr = _cycle_arrays(flight, int(w * t0), xyz,
-                                                            slot_bits, slot_snr, lam, int(g))
+    positions, tx_slots, tx_bits, snr = _cycle_arrays(flight, int(w * t0), xyz, slot_bits,
+                                                      slot_snr, lam, int(g))
     xi = sc.sensing.xi_per_m
     return Cycle(
         task=int(task),
@@ -322,7 +322,7 @@ def build_cycle(
         attempt_probability=math.exp(-xi * dist),
         sensing_distance_m=dist,
         bits_required=float(need),
-        bits_sent=float(bits.sum()),
+        bits_sent=float(slot_bits[:lam].sum()),
         positions_m=positions,
         tx_slots=tx_slots,
         tx_snr_db=snr,
@@ -401,14 +401,13 @@ def _upload_slots(s: FloatArray, z: FloatArray, origin: FloatArray, direction: F
 @kernel
 def _cycle_arrays(flight: FloatArray, hover: int, xyz: FloatArray, slot_bits: FloatArray,
                   slot_snr: FloatArray, lam: int, generation: int
-                  ) -> tuple[FloatArray, FloatArray, NDArray[np.int64], FloatArray, FloatArray]:
+                  ) -> tuple[FloatArray, NDArray[np.int64], FloatArray, FloatArray]:
     """A cycle's arrays from its sensing flight and its upload's first ``lam`` slots.
 
     The positions at every instant (the flight's, ``hover`` instants at the
-    sensing point, the upload's ``lam`` slots, :func:`_uploads`), the bits
-    of each upload slot, the start instants of the slots that carry data
-    (the upload starts at the instant ``generation``), their bits and
-    their mean SNR [dB].
+    sensing point, the upload's ``lam`` slots, :func:`_uploads`), the start
+    instants of the upload slots that carry data (the upload starts at the
+    instant ``generation``), their bits and their mean SNR [dB].
     """
     k1 = flight.shape[0]
     positions = np.empty((k1 + hover + lam, 3))
@@ -416,18 +415,17 @@ def _cycle_arrays(flight: FloatArray, hover: int, xyz: FloatArray, slot_bits: Fl
     for i in range(hover):
         positions[k1 + i] = flight[k1 - 1]
     positions[k1 + hover:] = xyz[1:lam + 1]
-    bits = slot_bits[:lam].copy()
     tx = np.empty(lam, dtype=np.int64)
     tx_bits = np.empty(lam)
     snr = np.empty(lam)
     n_tx = 0
     for j in range(lam):
-        if bits[j] > 0:
+        if slot_bits[j] > 0:
             tx[n_tx] = generation + j
-            tx_bits[n_tx] = bits[j]
+            tx_bits[n_tx] = slot_bits[j]
             snr[n_tx] = slot_snr[j]
             n_tx += 1
-    return positions, bits, tx[:n_tx].copy(), tx_bits[:n_tx].copy(), snr[:n_tx].copy()
+    return positions, tx[:n_tx].copy(), tx_bits[:n_tx].copy(), snr[:n_tx].copy()
 
 
 OPTIMIZERS: dict[str, Callable[..., CycleDesign | None]] = {
