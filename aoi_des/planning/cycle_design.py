@@ -160,8 +160,8 @@ class FlightGeometry:
     """
 
     __slots__ = ("_attempts", "_attempts_some", "_p_th", "_shorter", "_xi",
-                 "attempt_cap", "closest_log_failure", "closest_m", "distance_m", "kmax",
-                 "log_failure", "positions_m", "tight_memory")
+                 "closest_log_failure", "closest_m", "distance_m", "kmax",
+                 "log_failure", "positions_m", "sensing_cap", "tight_memory")
 
     def __init__(self, positions_m: FloatArray, distance_m: FloatArray, kmax: int,
                  closest_m: FloatArray, log_failure: FloatArray,
@@ -174,9 +174,10 @@ class FlightGeometry:
         self._attempts_some: dict[int, int] = {}
         self._shorter: NDArray[np.int64] | None = None
         # Memory of the paper's sensing step (aoi_des.planning.cycle_paper),
-        # functions of the geometry alone: the most attempts its enumeration
-        # needs, and its tighter bounds' P by sensing time (nan: not yet).
-        self.attempt_cap: int | None = None
+        # functions of the geometry alone: the last sensing time [slots] its
+        # enumeration needs, and its tighter bounds' P by sensing time (nan:
+        # not yet).
+        self.sensing_cap: int | None = None
         self.tight_memory: FloatArray | None = None
         for a in (positions_m, distance_m, closest_m, log_failure, closest_log_failure):
             a.flags.writeable = False

@@ -81,16 +81,15 @@ def _last_sensing_time(f: SensingFlight, transmission_slots: float) -> int:
     function of the flight's geometry alone, are remembered on it.
     """
     sc = f.scenario
-    t0 = sc.sensing.attempt_slots
     g = f.geometry
-    cap = g.attempt_cap
+    cap = g.sensing_cap
     if cap is None:
+        t0 = sc.sensing.attempt_slots
         p_best = float(attempt_success_probability(g.distance_m[g.kmax], sc.sensing.xi_per_m))
         wcap_close = math.ceil(math.log(P_ROUNDS_TO_ONE) / math.log1p(-min(p_best, 1 - 1e-16))) \
             if p_best < 1 else 1
-        cap = g.attempt_cap = max(wcap_close, g.attempts_at(0))
-    return int(min(sc.timing.horizon_slots - f.start_slot - transmission_slots,
-                   g.kmax + cap * t0 + t0))
+        cap = g.sensing_cap = g.kmax + max(wcap_close, g.attempts_at(0)) * t0 + t0
+    return int(min(sc.timing.horizon_slots - f.start_slot - transmission_slots, cap))
 
 
 def _step_designs(f: SensingFlight, Ts: FloatArray, transmission_slots: float
@@ -529,7 +528,7 @@ def _paper_sensing_step(f: SensingFlight, transmission_slots: float) -> tuple[in
         # sensing time the step can ask for.
         memory = g.tight_memory = _NO_MEMORY
     elif memory is _NO_MEMORY:
-        memory = g.tight_memory = np.full(g.kmax + g.attempt_cap * t0 + t0 + 1, np.nan)
+        memory = g.tight_memory = np.full(int(g.sensing_cap or 0) + 1, np.nan)
     d0 = float(g.distance_m[0])
     x, done = f.cache.flight_time_memory(sc, d0, ts_max + 1)
     sens = sc.sensing

@@ -35,6 +35,9 @@ if TYPE_CHECKING:
 
 _T = TypeVar("_T")
 
+#: What :meth:`TransmissionCache.remember` finds for a key it does not hold.
+_MISSING = object()
+
 
 class TransmissionCache:
     """Transmission flights of one scenario, by start point (bounded, least recently used).
@@ -133,16 +136,19 @@ class TransmissionCache:
         ``any_horizon`` says the result does not depend on it. At most
         ``max_entries`` results are kept.
         """
-        self._bind(scenario)
+        if scenario is not self._scenario:
+            self._bind(scenario)
         if not any_horizon:
             key = (scenario.timing.horizon_slots, key)
-        if key in self._memo:
-            self._memo.move_to_end(key)
-            return self._memo[key]
+        memo = self._memo
+        value = memo.get(key, _MISSING)
+        if value is not _MISSING:
+            memo.move_to_end(key)
+            return value
         value = compute()
-        self._memo[key] = value
-        while len(self._memo) > self.max_entries:
-            self._memo.popitem(last=False)
+        memo[key] = value
+        while len(memo) > self.max_entries:
+            memo.popitem(last=False)
         return value
 
     def flight_times(self, scenario: Scenario, distance_m: float, sensing_slots: FloatArray
@@ -257,8 +263,10 @@ class TransmissionCache:
         does not :meth:`~TransmissionProfile.covers` the request, which is
         how the caller tells that the data are not sent in time.
         """
-        self._bind(scenario)
-        key = (float(start_m[0]), float(start_m[1]), float(start_m[2]))
+        if scenario is not self._scenario:
+            self._bind(scenario)
+        x = start_m.tolist() if isinstance(start_m, np.ndarray) else start_m
+        key = (float(x[0]), float(x[1]), float(x[2]))
         prof = self._profiles.get(key)
         if prof is not None and prof.covers(need_bits, max_slots):
             self.hits += 1
