@@ -403,9 +403,11 @@ def transmission_profile_scalar(
     compiled :func:`_fly` (the channel's compiled pathloss,
     :func:`aoi_des.model.channel.plane_pathloss_kernel`, or the closed-form
     gradient of the Al-Hourani model): the same operations in the same
-    order as the loop on Python floats it replaced, so the same flights to
-    the last bit (``tests/planning/test_plan_identity.py``); ``_fly.py_func``
-    runs it as Python.
+    order as the loop on Python floats it replaced, but for the two checks
+    whose outcome a bound decides (the separation disc's and the step
+    length's, without their hypot), so the same flights to the last bit
+    (``tests/planning/test_plan_identity.py``); ``_fly.py_func`` runs it as
+    Python.
     """
     k = constants if constants is not None else flight_constants(scenario)
     rx, ry = float(start_m[0]) - k.bs_x, float(start_m[1]) - k.bs_y

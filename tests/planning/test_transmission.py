@@ -87,6 +87,23 @@ def test_scalar_flight_is_the_vector_flight_of_one_path(scenario: Scenario) -> N
     assert bool(sca.converged[0]) == bool(vec.converged[0])
 
 
+@pytest.mark.parametrize("start", [(6.0, 3.0, 25.0), (-4.0, 9.0, 30.0), (0.0, 0.0, 60.0),
+                                   (150.0, 80.0, 140.0), (30.0, -20.0, 5.0)])
+def test_flights_past_the_antenna_and_the_envelope_are_the_vector_flights(
+        paper: Scenario, start: tuple[float, float, float]) -> None:
+    # Starts beside or above the antenna (the separation disc's push-out) and
+    # outside [h_min, h_max] (the step shortened to one): the scalar flight's
+    # checks that skip their hypot fly the vector flight, which computes all.
+    x = np.array(start)
+    sca = transmission_profile_scalar(paper, x, 80e6, 1500)
+    vec = transmission_profile(paper, x[None, :], 80e6, 1500)
+    assert sca.bits.shape == vec.bits.shape
+    np.testing.assert_allclose(sca.s, vec.s, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(sca.z, vec.z, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(sca.cum_bits, vec.cum_bits, rtol=1e-9)
+    assert bool(sca.converged[0]) == bool(vec.converged[0])
+
+
 # --------------------------------------------------------------------------- #
 # The cache
 # --------------------------------------------------------------------------- #
