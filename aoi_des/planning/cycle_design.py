@@ -208,9 +208,7 @@ class FlightGeometry:
         """
         if self._shorter is None:
             grid = np.unique(np.linspace(self.kmax, 0, 17).round().astype(np.int64))[::-1]
-            grid = np.ascontiguousarray(grid)
-            grid.flags.writeable = False
-            self._shorter = grid
+            self._shorter = np.ascontiguousarray(grid)
         return self._shorter
 
 

@@ -351,10 +351,9 @@ def flight_constants(scenario: Scenario) -> FlightConstants:
                      scenario.timing.slot_s, scenario.uav.min_height_m,
                      scenario.uav.max_height_m, scenario.bs.min_separation_m, scenario.step_m,
                      GRADIENT_STEP_M], dtype=float)
-    link.flags.writeable = False
-    origin = scenario.bs_position_m.copy()
-    origin.flags.writeable = False
-    return FlightConstants(kind, channel, link, origin, bx, by)
+    # Left writeable (nothing writes them): the compiled flight sees the
+    # array type it sees without the constants, one specialization.
+    return FlightConstants(kind, channel, link, scenario.bs_position_m.copy(), bx, by)
 
 
 def transmission_profile_scalar(
