@@ -338,18 +338,21 @@ def fill_compiled(d: DpTables) -> None:
     """The DP recursion of :func:`fill_slotwise`, compiled: the same cells, values and choices.
 
     A cycle lasts at least ``tau_min`` slots, so every cycle ending in a
-    block of ``tau_min`` instants starts before the block: the candidates of
-    a block are computed from final cells, pair (class, task) by pair, over
-    the block's instants (consecutive cells of one pair: memory read in
-    order); then the block's instants are finished one at a time (the first
-    cycle, the idle branch, the new cells' states). Each cell's task states
-    and value are kept in a ring of the last ``tau_max + tau_min + 1``
-    instants (no cycle reaches further back). :func:`_fill` is the loop.
+    block of ``tau_min`` instants starts before the block: the cells of a
+    block are computed from final cells of earlier blocks (the cycles) and
+    from the previous instant of their own class (the idle branch), so a
+    block is finished class by class. Each cell's task states and value are
+    kept in a ring of the last ``tau_max + tau_min + 1`` instants (no cycle
+    reaches further back). :func:`_fill` is the loop.
     """
     tau_min = int(d.tau[d.ok].min()) if d.ok.any() else d.T + 1
     tau_max = int(d.tau[d.ok].max()) if d.ok.any() else 0
     _fill(d.T, d.pairwise, d.exact, d.g0, d.ok, d.tau, d.Ts, d.P, d.ftau, d.fTs, d.fP, d.V,
           d.back_task, d.back_t, d.back_c, max(1, min(tau_min, d.T)), tau_max)
+
+
+#: The kinds of a cell's task states in :func:`_fill`'s runs (an origin class is >= 0).
+_IDLE, _NONE, _FIRST = -3, -2, -1
 
 
 @kernel
@@ -360,131 +363,208 @@ def _fill(T: int, pairwise: bool, exact: bool, g0: np.ndarray, ok: np.ndarray, t
     """:func:`fill_slotwise`'s recursion on the arrays of :class:`DpTables` (filled in place).
 
     ``S[c, n, t % ring]`` holds the task-``n`` state of cell ``(t, c)`` and
-    ``VT[c, t % ring]`` its value. Per instant, the branches in the
-    recursion's order: the best cycle ending there per class (the first
-    origin class or task of equals), the first cycle if strictly better,
-    the idle branch if strictly better; then the new cell's states.
+    ``VT[c, t % ring]`` its value. Per block and class, three passes:
 
-    The candidates of one pair (class, task) over a block read the pair's
-    values and states at consecutive instants: one contiguous stretch of
-    ``VT`` and of ``S`` per turn of the ring, computed element by element
-    with the recursion's arithmetic (``float(u)`` and the weights
-    ``T - t + 1`` read from tables), branch-free so that the compiler
-    vectorizes it. A candidate is kept only when strictly better, so the
-    predecessor instant is that of the class or task it records
-    (``t - tau``), or 0 where none was kept.
+    1. the best cycle ending at each instant (the first origin class or
+       task of equals): the candidates of one pair (class, task) read the
+       pair's values and states at consecutive instants, one contiguous
+       stretch of ``VT`` and of ``S`` per turn of the ring, computed
+       element by element with the recursion's arithmetic (``float(u)``
+       and the weights ``T - t + 1`` read from tables) and kept when
+       strictly better, branch-free between two buffers so that the
+       compiler vectorizes it;
+    2. per instant, in order, the recursion's branches: that cycle, the
+       first cycle if strictly better, the idle branch if strictly better;
+       the cell's value and choice, and its task states' source as runs of
+       instants (idle, unreachable, the first cycle, cycles from one
+       origin class of one task);
+    3. the task states, run by run and task by task: a constant over an
+       idle run (the state before it), ``g0`` where unreachable, the
+       source cells' states over a run of cycles (contiguous in the ring,
+       their sources too), the cycle's task updated.
+
+    An unreachable cell's states are never read into a reachable cell
+    (its value is ``-inf``: no cycle from it and no idle slot after it is
+    ever strictly better), so they are ``g0``.
     """
     M, N = tau.shape
     ring = tau_max + block + 1
+    # Every slot is written before it is read (a cycle reads instants >= 1 of earlier
+    # blocks, the idle branch the previous instant from t = 2 on): no initial fill.
     S = np.empty((M, N, ring))
-    for m in range(M):
-        for n in range(N):
-            S[m, n, :] = g0[n]
-    VT = np.full((M, ring), -math.inf)
+    VT = np.empty((M, ring))
     W = np.empty(T + 1)  # the weights T - t + 1 [slots], and the instants as floats
     UF = np.empty(T + 1)
     for t in range(T + 1):
         W[t] = float(T - t + 1)
         UF[t] = float(t)
-    best = np.empty((M, block))
-    arg = np.empty((M, block), dtype=np.int64)
-    start = np.empty((M, block), dtype=np.int64)
+    K = M if pairwise else N  # candidates of a class: one per origin class, or per task
+    bv = np.empty((2, block))
+    ba = np.empty((2, block), dtype=np.int64)
+    run_j = np.empty(block + 1, dtype=np.int64)  # first instant (in the block) of each run
+    run_kind = np.empty(block, dtype=np.int64)   # _IDLE, _NONE, _FIRST, or the origin class
+    run_task = np.empty(block, dtype=np.int64)
+    run_val = np.empty(block)  # the value of an idle run, or of the first cycle
     for b0 in range(1, T + 1, block):
         nb = min(block, T + 1 - b0)
-        best[:, :nb] = -math.inf
-        arg[:, :nb] = 0
-        # Candidates (m, n): a cycle of n started at u = t - tau[m, n] in class m;
-        # pairwise, it lands in class n (reduced over m), else in class 0 (over n).
-        for n in range(N):
-            for m in range(M):
+        h0 = b0 % ring
+        for c in range(M):
+            # 1. The best cycle ending at each instant of the block.
+            bi = 0
+            for j in range(nb):
+                bv[0, j] = -math.inf
+                ba[0, j] = 0
+            for k in range(K):
+                m, n = (k, c) if pairwise else (0, k)
                 if not ok[m, n]:
                     continue
-                c = n if pairwise else 0
-                who = m if pairwise else n
+                ib, ia, ob, oa = bv[bi], ba[bi], bv[1 - bi], ba[1 - bi]
                 tmn, p, ts = tau[m, n], P[m, n], Ts[m, n]
                 # Instants with u = t - tau >= 1, in stretches that do not wrap the ring.
-                j = max(0, 1 + tmn - b0)
+                j = min(max(0, 1 + tmn - b0), nb)
+                for i in range(j):
+                    ob[i] = ib[i]
+                    oa[i] = ia[i]
                 slot = (b0 + j - tmn) % ring
                 while j < nb:
                     seg = min(nb - j, ring - slot)
                     u0 = b0 + j - tmn
                     vt, ss = VT[m, slot:slot + seg], S[m, n, slot:slot + seg]
                     uf, ww = UF[u0:u0 + seg], W[b0 + j:b0 + j + seg]
-                    bb, aa = best[c, j:j + seg], arg[c, j:j + seg]
-                    for k in range(seg):
-                        v = vt[k] + p * ((uf[k] + ts) - ss[k]) * ww[k]
-                        better = v > bb[k]
-                        bb[k] = v if better else bb[k]
-                        aa[k] = who if better else aa[k]
+                    xb, xa, yb, ya = ib[j:j + seg], ia[j:j + seg], ob[j:j + seg], oa[j:j + seg]
+                    for i in range(seg):
+                        v = vt[i] + p * ((uf[i] + ts) - ss[i]) * ww[i]
+                        x, a = xb[i], xa[i]
+                        yb[i] = max(x, v)  # v if v > x else x
+                        ya[i] = a + (k - a) * (v > x)
                     j += seg
                     slot = 0
-        for c in range(M):
+                bi = 1 - bi
+            best, arg = bv[bi], ba[bi]
+            # 2. The cells' choices, instant by instant, as runs.
+            lo, hi = (c, c + 1) if pairwise else (0, N)
+            first = False
+            for n in range(lo, hi):
+                first = first or b0 <= ftau[n] < b0 + nb
+            prev = VT[c, h0 - 1] if b0 > 1 else -math.inf
+            runs, kind_now, task_now = 0, _IDLE - 1, -1
             for j in range(nb):
-                if best[c, j] > -math.inf:
-                    start[c, j] = b0 + j - (tau[arg[c, j], c] if pairwise else tau[0, arg[c, j]])
-                else:
-                    start[c, j] = 0
-        for j in range(nb):
-            t = b0 + j
-            w = W[t]
-            here = t % ring
-            prev = here - 1 if here > 0 else ring - 1
-            reach_any = False
-            for c in range(M):
-                # The first cycle, from the UAV's start (instant 0): class n of
-                # task n, or the best task in class 0.
-                fv, fn = -math.inf, 0
-                lo, hi = (c, c + 1) if pairwise else (0, N)
-                for n in range(lo, hi):
-                    if ftau[n] == t:
-                        x = fP[n] * (fTs[n] - g0[n]) * w
-                        if x > fv:
-                            fv, fn = x, n
-                if pairwise:
-                    val, task, fc, ft = best[c, j], c, arg[c, j], start[c, j]
-                else:
-                    val, task, fc, ft = best[c, j], arg[c, j], 0, start[c, j]
-                if fv > val:
-                    val, task, fc, ft = fv, fn, -1, 0
+                t = b0 + j
+                val, a = best[j], arg[j]
+                kind, task = (a, c) if pairwise else (0, a)
+                if first:
+                    # The first cycle, from the UAV's start (instant 0): class n of
+                    # task n, or the best task in class 0.
+                    fv, fn = -math.inf, 0
+                    for n in range(lo, hi):
+                        if ftau[n] == t:
+                            x = fP[n] * (fTs[n] - g0[n]) * W[t]
+                            if x > fv:
+                                fv, fn = x, n
+                    if fv > val:
+                        val, kind, task = fv, _FIRST, fn
                 # The idle branch: wait one slot in the same class.
-                if t >= 2 and VT[c, prev] > val:
-                    val, task, fc, ft = VT[c, prev], -1, c, t - 1
-                best[c, j], arg[c, j], start[c, j] = val, task, ft
-                back_c[t, c] = fc
-                reach_any = reach_any or math.isfinite(val)
-            if not reach_any:
-                for c in range(M):
-                    back_c[t, c] = 0
-                    VT[c, here] = -math.inf
-                    for n in range(N):
-                        S[c, n, here] = g0[n]
-                continue
-            for c in range(M):
-                val, task, ft, fc = best[c, j], arg[c, j], start[c, j], back_c[t, c]
-                reach = math.isfinite(val)
-                V[t, c] = val
-                VT[c, here] = val
-                back_task[t, c] = task if reach else -2
-                back_t[t, c] = ft
-                src = 0
-                if fc >= 0:
-                    # ft % ring, stepped back from here (a cycle or the idle slot
-                    # lies less than a ring back; an unreachable cell's ft is 0).
-                    src = here - (t - ft) if t - ft < ring else ft % ring
-                    if src < 0:
-                        src += ring
-                    for n in range(N):
-                        S[c, n, here] = S[fc, n, src]
+                if t >= 2 and prev > val:
+                    val, kind = prev, _IDLE
+                elif not math.isfinite(val):
+                    kind = _NONE
+                if kind != kind_now or kind == _FIRST or (kind >= 0 and task != task_now):
+                    run_j[runs], run_kind[runs], run_task[runs] = j, kind, task
+                    run_val[runs] = val
+                    runs += 1
+                    kind_now, task_now = kind, task
+                prev = val
+            run_j[runs] = nb
+            # 3. The cells' values, choices and task states, run by run.
+            for r in range(runs):
+                j0, j1, kind, task, val = run_j[r], run_j[r + 1], run_kind[r], run_task[r], \
+                    run_val[r]
+                if kind >= 0:
+                    tk = tau[kind, task]
+                    for j in range(j0, j1):
+                        t = b0 + j
+                        V[t, c] = best[j]
+                        back_task[t, c] = task
+                        back_t[t, c] = t - tk
+                        back_c[t, c] = kind
+                elif kind == _IDLE:
+                    for j in range(j0, j1):
+                        t = b0 + j
+                        V[t, c] = val
+                        back_task[t, c] = -1
+                        back_t[t, c] = t - 1
+                        back_c[t, c] = c
+                elif kind == _FIRST:
+                    t = b0 + j0
+                    V[t, c] = val
+                    back_task[t, c] = task
+                    back_t[t, c] = 0
+                    back_c[t, c] = -1
                 else:
-                    for n in range(N):
-                        S[c, n, here] = g0[n]
-                n = task
-                if reach and n >= 0:
-                    if fc < 0:
-                        p, g, e = fP[n], fTs[n], g0[n]
+                    for j in range(j0, j1):
+                        t = b0 + j
+                        fc, n = (arg[j], c) if pairwise else (0, arg[j])
+                        V[t, c] = best[j]
+                        back_task[t, c] = -2
+                        back_t[t, c] = t - tau[fc, n] if best[j] > -math.inf else 0
+                        back_c[t, c] = fc
+                j = j0
+                h = (h0 + j) % ring
+                while j < j1:
+                    seg = min(j1 - j, ring - h)
+                    out = VT[c, h:h + seg]
+                    if kind >= 0 or kind == _NONE:
+                        src = best[j:j + seg]
+                        for i in range(seg):
+                            out[i] = src[i]
                     else:
-                        p, g, e = P[fc, n], ft + Ts[fc, n], S[fc, n, src]
-                    S[c, n, here] = p * g + (1 - p) * e if exact else g
+                        for i in range(seg):
+                            out[i] = val
+                    j += seg
+                    h = 0
+                if kind < 0:
+                    for n in range(N):
+                        if kind == _IDLE:
+                            x = S[c, n, (h0 + j0 - 1) % ring]
+                        else:
+                            x = g0[n]
+                            if kind == _FIRST and n == task:
+                                p = fP[n]
+                                x = p * fTs[n] + (1 - p) * x if exact else fTs[n]
+                        j = j0
+                        h = (h0 + j) % ring
+                        while j < j1:
+                            seg = min(j1 - j, ring - h)
+                            out = S[c, n, h:h + seg]
+                            for i in range(seg):
+                                out[i] = x
+                            j += seg
+                            h = 0
+                    continue
+                # Cycles of `task` from class `kind`, started tau slots before.
+                tk = tau[kind, task]
+                p, ts = P[kind, task], Ts[kind, task]
+                for n in range(N):
+                    j = j0
+                    h = (h0 + j) % ring
+                    s = (b0 + j - tk) % ring
+                    while j < j1:
+                        seg = min(j1 - j, ring - h, ring - s)
+                        out, src = S[c, n, h:h + seg], S[kind, n, s:s + seg]
+                        if n != task:
+                            for i in range(seg):
+                                out[i] = src[i]
+                        else:
+                            uf = UF[b0 + j - tk:b0 + j - tk + seg]
+                            if exact:
+                                for i in range(seg):
+                                    out[i] = p * (uf[i] + ts) + (1 - p) * src[i]
+                            else:
+                                for i in range(seg):
+                                    out[i] = uf[i] + ts
+                        j += seg
+                        h = (h + seg) % ring
+                        s = (s + seg) % ring
 
 
 def _backtrack(d: DpTables) -> tuple[list[int], list[int], float]:
