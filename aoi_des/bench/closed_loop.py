@@ -9,10 +9,10 @@
     used). The cycle designs are built once, untimed (their build time is
     in the record). Each sample runs the next ``R`` replication indices
     (the same for every side), so that the process caches -- rolling-dp's
-    memoized DP solutions, the policies' shifted cycles, the end-of-horizon
-    designs -- serve what they would serve in a long run (the histories
-    that replications share) and no more; they are emptied before the
-    measurement and after it.
+    memoized DP solutions, the policies' shifted cycles and decisions, the
+    end-of-horizon designs -- serve what they would serve in a long run
+    (the histories that replications share) and no more; they are emptied
+    before the measurement and after it.
     The record's ratio is the slowest policy's; ``policies`` holds every
     policy's time and ratio. Target: the slowest at most :data:`TARGET`
     times open-loop SimPy (a closed-loop study costs about what an
@@ -48,9 +48,9 @@ TARGET = 2.0
 
 
 #: The closed-loop process caches (:mod:`aoi_des.caches`): rolling-dp's memo, the policies'
-#: shifted cycles, exact designs.
+#: shifted cycles and decisions, exact designs.
 CLOSED_LOOP_CACHES = ("planning.closed_loop.rolling_dp", "planning.closed_loop.cycles",
-                      "planning.designs.exact")
+                      "planning.closed_loop.decisions", "planning.designs.exact")
 
 
 def clear_process_caches() -> None:

@@ -11,7 +11,11 @@ is" in :mod:`aoi_des.planning.feedback`). From the origin of its class (where
 a cycle of the last task ends: its templates start there) a cycle depends
 on the last task, the task and the epoch alone; the process keeps those
 shifted to their epoch (the cache ``planning.closed_loop.cycles``), which
-the replications that reach the same epoch share. ``E[G_n]`` below is the
+the replications that reach the same epoch share; and there every policy
+but ``retry`` takes its task from the epoch, the last task and what the UAV
+knows of the BS alone, which the process keeps too (the cache
+``planning.closed_loop.decisions``: a replication that meets a state met
+before takes the same cycle without deciding again). ``E[G_n]`` below is the
 expected generation of task n's freshest update at the BS given what the
 UAV knows (:func:`~aoi_des.planning.feedback.expected_generation`: with no
 feedback delay, the realized generation ``G_n``), and a task's *age* is
@@ -154,6 +158,14 @@ _CYCLES: LruCache[Cycle | None] = LruCache(
     "planning.closed_loop.cycles", CYCLES_KEPT,
     "the policies' cycles from their class's origin by scenario, designs, last task, task "
     "and instant")
+#: Decisions one process keeps for the policies (a few hundred bytes each: the state's key
+#: and a task index).
+DECISIONS_KEPT = 20_000
+
+_DECISIONS: LruCache[int] = LruCache(
+    "planning.closed_loop.decisions", DECISIONS_KEPT,
+    "the task each policy takes at its class's origin by policy, scenario, designs, instant, "
+    "last task and knowledge (-1: none)")
 _MISSING = object()
 
 
@@ -185,6 +197,38 @@ class _ClosedLoop:
         # Where each class's templates start (as floats), and the designs in a cache key.
         self._origins = tuple(tuple(float(x) for x in o) for o in designs.origins_m)
         self._designs_key = (self.scenario.digest(), designs.cycle_method, designs.exact)
+        self._decisions_key = (self.name, *self._designs_key)
+
+    def decide(self, s: DecisionState) -> Decision | None:
+        """The policy's decision (:meth:`_decide`), memoized per process at the class's origin.
+
+        There a policy's cycle depends on the last task, the task and the
+        instant alone (:meth:`_origin`), and which task it takes on the
+        instant, the last task and ``E[G]`` -- a function of the known
+        generations and the pending updates -- alone: the process keeps that
+        task (the cache ``planning.closed_loop.decisions``), and a decision
+        met before is the same cycle from the cache of cycles, with the
+        state's ``step``.
+        """
+        origin = self._origin(s)
+        if origin is None:
+            return self._decide(s)
+        key = (self._decisions_key, s.now, s.last_task, s.known_generation, s.pending)
+        task = _DECISIONS.get(key)
+        if task is None:
+            d = self._decide(s)
+            _DECISIONS.put(key, -1 if d is None else d.cycle.task)
+            return d
+        if task < 0:
+            return None
+        c = _CYCLES.get((self._designs_key, s.last_task, task, s.now), _MISSING)
+        if c is _MISSING:
+            c = self._cycle(s, task, expected_generation(s), origin)
+        return decision(c, s.step)  # type: ignore[arg-type]
+
+    def _decide(self, s: DecisionState) -> Decision | None:
+        """The policy's rule (its class), the cycle from :meth:`_cycle` or :meth:`_first`."""
+        raise NotImplementedError
 
     def _origin(self, s: DecisionState) -> tuple[float, ...] | None:
         """The origin of ``s.last_task``'s class when the UAV is there (templates), else None.
@@ -286,7 +330,7 @@ class MaxAge(_ClosedLoop):
 
     name = "max-age"
 
-    def decide(self, s: DecisionState) -> Decision | None:
+    def _decide(self, s: DecisionState) -> Decision | None:
         e = expected_generation(s)
         order = sorted(range(self.scenario.n_tasks), key=lambda n: (e[n], n))
         return self._first(s, order, e)
@@ -329,7 +373,7 @@ class MaxGain(_ByScore):
 
     name = "max-gain"
 
-    def decide(self, s: DecisionState) -> Decision | None:
+    def _decide(self, s: DecisionState) -> Decision | None:
         T, now = self.scenario.horizon_slots, s.now
         return self._best_shifted(s, lambda P, g, d, g_prev: P * (g - g_prev) * (T - d + 1)
                                   / (d - now))
@@ -340,7 +384,7 @@ class Whittle(_ByScore):
 
     name = "whittle"
 
-    def decide(self, s: DecisionState) -> Decision | None:
+    def _decide(self, s: DecisionState) -> Decision | None:
         now = s.now
         return self._best_shifted(s, lambda P, g, d, g_prev: whittle_index(g - g_prev, P,
                                                                            d - now))
@@ -369,6 +413,7 @@ class RollingDp(_ClosedLoop):
                                 first_probability=base.probability[o])
             for o in range(self.scenario.n_tasks)))
         self.key = (self.scenario.digest(), designs.cycle_method, designs.exact, self.reward)
+        self._decisions_key = (self.name, *self.key)
 
     def order(self, s: DecisionState, expected: list[float]) -> tuple[int, ...]:
         """The DP's task order from the state (memoized per process)."""
@@ -380,7 +425,7 @@ class RollingDp(_ClosedLoop):
                 self.reward)))
         return order
 
-    def decide(self, s: DecisionState) -> Decision | None:
+    def _decide(self, s: DecisionState) -> Decision | None:
         e = expected_generation(s)
         return self._first(s, self.order(s, e), e)
 
