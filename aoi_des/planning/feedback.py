@@ -215,10 +215,15 @@ def start_offset_m(cycle: Cycle, position_m: np.ndarray) -> float:
 
     ``inf`` for a cycle without planned positions (it cannot show where it starts).
     """
-    pos = np.asarray(cycle.positions_m, dtype=float)
+    pos = cycle.positions_m
+    if type(pos) is not np.ndarray or pos.dtype != np.float64:
+        pos = np.asarray(pos, dtype=float)
     if pos.ndim != 2 or pos.shape[0] == 0 or pos.shape[1] != len(position_m):
         return math.inf
-    return math.dist(pos[0], position_m)
+    if type(position_m) is np.ndarray:
+        position_m = position_m.tolist()
+    # On Python floats: the same distance, read faster than numpy's scalars.
+    return math.dist(pos[0].tolist(), position_m)
 
 
 def starts_at(cycle: Cycle, position_m: np.ndarray) -> bool:
