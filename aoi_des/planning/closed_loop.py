@@ -197,7 +197,7 @@ class _ClosedLoop:
         # Where each class's templates start (as floats), and the designs in a cache key.
         self._origins = tuple(tuple(float(x) for x in o) for o in designs.origins_m)
         self._designs_key = (self.scenario.digest(), designs.cycle_method, designs.exact)
-        self._decisions_key = (self.name, *self._designs_key)
+        self._decisions_key: tuple[Any, ...] = (self.name, *self._designs_key)
 
     def decide(self, s: DecisionState) -> Decision | None:
         """The policy's decision (:meth:`_decide`), memoized per process at the class's origin.
@@ -224,7 +224,7 @@ class _ClosedLoop:
         c = _CYCLES.get((self._designs_key, s.last_task, task, s.now), _MISSING)
         if c is _MISSING:
             c = self._cycle(s, task, expected_generation(s), origin)
-        return decision(c, s.step)  # type: ignore[arg-type]
+        return decision(c, s.step)
 
     def _decide(self, s: DecisionState) -> Decision | None:
         """The policy's rule (its class), the cycle from :meth:`_cycle` or :meth:`_first`."""

@@ -195,9 +195,8 @@ def dp_schedule_from(scenario: Scenario, model: DpModel, start_slot: int,
     if horizon < 1:
         return []
     d = DpTables.of(scenario, model, reward, horizon,
-                   np.asarray(state, dtype=float) - float(start_slot))
-    fill_compiled(d)
-    return _backtrack(d)[0]
+                   np.asarray(state, dtype=float) - float(start_slot), tables=False)
+    return _backtrack_runs(d, fill_compiled(d))[0]
 
 
 # ---------------------------------------------------------------------------
@@ -209,8 +208,12 @@ class DpTables:
 
     ``V[t, m]`` best total reward [slots^2]; ``back_task`` the task of the
     cycle ending at the cell (-1 idle, -2 unreachable), ``back_t``,
-    ``back_c`` the predecessor cell. The task states along the best paths
-    (``E[G_n]`` or the last ``g_n``) [slot] live in the fills.
+    ``back_c`` the predecessor cell. Each is stored class by class
+    (Fortran order: the instants of one class are contiguous, as the
+    compiled fill writes them). Without ``tables`` they have no rows: the
+    compiled fill keeps only its runs (:func:`fill_compiled`), all a
+    backtrack needs. The task states along the best paths (``E[G_n]`` or
+    the last ``g_n``) [slot] live in the fills.
     """
 
     T: int
@@ -233,7 +236,7 @@ class DpTables:
 
     @classmethod
     def of(cls, scenario: Scenario, model: DpModel, reward: str, horizon: int | None = None,
-           initial_state: np.ndarray | None = None) -> DpTables:
+           initial_state: np.ndarray | None = None, tables: bool = True) -> DpTables:
         T = scenario.horizon_slots if horizon is None else int(horizon)
         N = scenario.n_tasks
         M = model.duration.shape[0]
@@ -241,6 +244,7 @@ class DpTables:
             else np.asarray(initial_state, dtype=float)
         ok = np.isfinite(model.duration)
         f_ok = np.isfinite(model.first_duration)
+        rows = T + 1 if tables else 0
         return cls(
             T=T, N=N, M=M, pairwise=model.kind == "pairwise", exact=reward == "exact", g0=g0,
             ok=ok,
@@ -250,10 +254,10 @@ class DpTables:
             ftau=np.where(f_ok, model.first_duration, -1).astype(np.int64),
             fTs=np.where(f_ok, model.first_generation_offset, 0.0),
             fP=model.first_probability,
-            V=np.full((T + 1, M), -np.inf),
-            back_task=np.full((T + 1, M), -2, dtype=np.int64),
-            back_t=np.zeros((T + 1, M), dtype=np.int64),
-            back_c=np.zeros((T + 1, M), dtype=np.int64),
+            V=np.full((M, rows), -np.inf).T,
+            back_task=np.full((M, rows), -2, dtype=np.int64).T,
+            back_t=np.zeros((M, rows), dtype=np.int64).T,
+            back_c=np.zeros((M, rows), dtype=np.int64).T,
         )
 
     def updated_state(self, g_prev: np.ndarray, p: np.ndarray, g: np.ndarray) -> np.ndarray:
@@ -334,7 +338,7 @@ def fill_slotwise(d: DpTables) -> None:
             state[t, c_idx, n_idx] = d.updated_state(e, p_n, g)
 
 
-def fill_compiled(d: DpTables) -> None:
+def fill_compiled(d: DpTables) -> DpRuns:
     """The DP recursion of :func:`fill_slotwise`, compiled: the same cells, values and choices.
 
     A cycle lasts at least ``tau_min`` slots, so every cycle ending in a
@@ -344,11 +348,49 @@ def fill_compiled(d: DpTables) -> None:
     block is finished class by class. Each cell's task states and value are
     kept in a ring of the last ``tau_max + tau_min + 1`` instants (no cycle
     reaches further back). :func:`_fill` is the loop.
+
+    Returns
+    -------
+    DpRuns
+        The cells' choices as runs of instants per class, and the best
+        cell: what :func:`_backtrack_runs` reads (the tables, when ``d``
+        has them, are filled too).
     """
     tau_min = int(d.tau[d.ok].min()) if d.ok.any() else d.T + 1
     tau_max = int(d.tau[d.ok].max()) if d.ok.any() else 0
-    _fill(d.T, d.pairwise, d.exact, d.g0, d.ok, d.tau, d.Ts, d.P, d.ftau, d.fTs, d.fP, d.V,
-          d.back_task, d.back_t, d.back_c, max(1, min(tau_min, d.T)), tau_max)
+    M = d.M
+    start = np.empty((M, d.T + 1), dtype=np.int64)
+    kind = np.empty((M, d.T + 1), dtype=np.int64)
+    task = np.empty((M, d.T + 1), dtype=np.int64)
+    count = np.zeros(M, dtype=np.int64)
+    t, c, top, finite = _fill(d.T, d.pairwise, d.exact, d.g0, d.ok, d.tau, d.Ts, d.P, d.ftau,
+                              d.fTs, d.fP, d.V, d.back_task, d.back_t, d.back_c,
+                              max(1, min(tau_min, d.T)), tau_max, start, kind, task, count)
+    return DpRuns(start, kind, task, count, int(t), int(c), float(top), bool(finite))
+
+
+@dataclass(frozen=True)
+class DpRuns:
+    """The compiled fill's choices, as runs of instants per class, and its best cell.
+
+    Run ``r`` of class ``c`` covers the instants ``start[c, r]`` up to the
+    next run's start (or ``T``); ``kind[c, r]`` is ``-3`` (idle: each cell
+    from the previous instant), ``-2`` (unreachable), ``-1`` (the first
+    cycle, of task ``task[c, r]``) or the origin class ``m >= 0`` of cycles
+    of task ``task[c, r]`` (each from instant ``t - tau[m, task]``).
+    ``count[c]`` runs per class. The best cell is ``np.argmax(V)``'s
+    (the first largest in ``(t, c)`` order, the first nan if any), of value
+    ``top``; ``finite``: whether any cell is finite.
+    """
+
+    start: np.ndarray
+    kind: np.ndarray
+    task: np.ndarray
+    count: np.ndarray
+    t: int
+    c: int
+    top: float
+    finite: bool
 
 
 #: The kinds of a cell's task states in :func:`_fill`'s runs (an origin class is >= 0).
@@ -359,8 +401,14 @@ _IDLE, _NONE, _FIRST = -3, -2, -1
 def _fill(T: int, pairwise: bool, exact: bool, g0: np.ndarray, ok: np.ndarray, tau: np.ndarray,
           Ts: np.ndarray, P: np.ndarray, ftau: np.ndarray, fTs: np.ndarray, fP: np.ndarray,
           V: np.ndarray, back_task: np.ndarray, back_t: np.ndarray, back_c: np.ndarray,
-          block: int, tau_max: int) -> None:
+          block: int, tau_max: int, run_start: np.ndarray, run_kind: np.ndarray,
+          run_task: np.ndarray, runs_of: np.ndarray) -> tuple[int, int, float, bool]:
     """:func:`fill_slotwise`'s recursion on the arrays of :class:`DpTables` (filled in place).
+
+    The runs of every class go to ``run_start``, ``run_kind``,
+    ``run_task`` and ``runs_of`` (:class:`DpRuns`); the tables are filled
+    when they have rows. Returns the best cell ``(t, c)``, its value and
+    whether any cell is finite (:class:`DpRuns`).
 
     ``S[c, n, t % ring]`` holds the task-``n`` state of cell ``(t, c)`` and
     ``VT[c, t % ring]`` its value. Per block and class, three passes:
@@ -402,8 +450,11 @@ def _fill(T: int, pairwise: bool, exact: bool, g0: np.ndarray, ok: np.ndarray, t
     bv = np.empty((2, block))
     ba = np.empty((2, block), dtype=np.int64)
     run_j = np.empty(block + 1, dtype=np.int64)  # first instant (in the block) of each run
-    run_kind = np.empty(block, dtype=np.int64)   # _IDLE, _NONE, _FIRST, or the origin class
-    run_task = np.empty(block, dtype=np.int64)
+    run_k = np.empty(block, dtype=np.int64)  # _IDLE, _NONE, _FIRST, or the origin class
+    run_n = np.empty(block, dtype=np.int64)
+    keep = V.shape[0] > 0  # the tables are filled
+    top, top_t, top_c = -math.inf, 0, 0  # cell (0, 0), -inf: every cell's value is -inf
+    nan, nan_t, nan_c, finite = False, 0, 0, False
     run_val = np.empty(block)  # the value of an idle run, or of the first cycle
     for b0 in range(1, T + 1, block):
         nb = min(block, T + 1 - b0)
@@ -469,17 +520,31 @@ def _fill(T: int, pairwise: bool, exact: bool, g0: np.ndarray, ok: np.ndarray, t
                 elif not math.isfinite(val):
                     kind = _NONE
                 if kind != kind_now or kind == _FIRST or (kind >= 0 and task != task_now):
-                    run_j[runs], run_kind[runs], run_task[runs] = j, kind, task
+                    run_j[runs], run_k[runs], run_n[runs] = j, kind, task
                     run_val[runs] = val
                     runs += 1
                     kind_now, task_now = kind, task
                 prev = val
+                # np.argmax(V): the first largest cell in (t, c) order, the first nan if any.
+                if val >= top:
+                    if val > top or t < top_t or (t == top_t and c < top_c):
+                        top, top_t, top_c = val, t, c
+                elif val != val and (not nan or t < nan_t or (t == nan_t and c < nan_c)):
+                    nan, nan_t, nan_c = True, t, c
+                finite = finite or math.isfinite(val)
             run_j[runs] = nb
+            r0 = runs_of[c]
+            for r in range(runs):
+                run_start[c, r0 + r] = b0 + run_j[r]
+                run_kind[c, r0 + r] = run_k[r]
+                run_task[c, r0 + r] = run_n[r]
+            runs_of[c] = r0 + runs
             # 3. The cells' values, choices and task states, run by run.
             for r in range(runs):
-                j0, j1, kind, task, val = run_j[r], run_j[r + 1], run_kind[r], run_task[r], \
-                    run_val[r]
-                if kind >= 0:
+                j0, j1, kind, task, val = run_j[r], run_j[r + 1], run_k[r], run_n[r], run_val[r]
+                if not keep:
+                    pass
+                elif kind >= 0:
                     tk = tau[kind, task]
                     for j in range(j0, j1):
                         t = b0 + j
@@ -565,6 +630,9 @@ def _fill(T: int, pairwise: bool, exact: bool, g0: np.ndarray, ok: np.ndarray, t
                         j += seg
                         h = (h + seg) % ring
                         s = (s + seg) % ring
+    if nan:
+        return nan_t, nan_c, math.nan, finite
+    return top_t, top_c, top, finite
 
 
 def _backtrack(d: DpTables) -> tuple[list[int], list[int], float]:
@@ -588,6 +656,50 @@ def _backtrack(d: DpTables) -> tuple[list[int], list[int], float]:
         if c < 0:
             break
     return seq[::-1], deliveries[::-1], float(d.V[t_end, c_end])
+
+
+def _backtrack_runs(d: DpTables, runs: DpRuns) -> tuple[list[int], list[int], float]:
+    """:func:`_backtrack` on the compiled fill's runs (the same schedule and value)."""
+    top = runs.top
+    if top == -math.inf or (not math.isfinite(top) and not runs.finite):
+        return [], [], 0.0
+    seq, deliveries = _walk(runs.start, runs.kind, runs.task, runs.count, d.tau, runs.t, runs.c)
+    return seq.tolist(), deliveries.tolist(), top
+
+
+@kernel
+def _walk(start: np.ndarray, kind: np.ndarray, task: np.ndarray, count: np.ndarray,
+          tau: np.ndarray, t: int, c: int) -> tuple[np.ndarray, np.ndarray]:
+    """The best path back from cell ``(t, c)`` through the runs (:class:`DpRuns`).
+
+    Returns the tasks of its cycles and their delivery instants, in order.
+    An idle run is crossed at once (its cells lead to the instant before
+    it); an unreachable cell ends the walk (only the best cell of a
+    ``nan`` value can be one).
+    """
+    seq = np.empty(t + 1, dtype=np.int64)
+    deliveries = np.empty(t + 1, dtype=np.int64)
+    k = 0
+    while t > 0:
+        lo, hi = 0, count[c]  # the last run starting at or before t
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            if start[c, mid] <= t:
+                lo = mid
+            else:
+                hi = mid
+        kd, n = kind[c, lo], task[c, lo]
+        if kd == _IDLE:
+            t = start[c, lo] - 1
+            continue
+        if kd == _NONE:
+            break
+        seq[k], deliveries[k] = n, t
+        k += 1
+        if kd == _FIRST:
+            break
+        t, c = t - tau[kd, n], kd
+    return seq[:k][::-1].copy(), deliveries[:k][::-1].copy()
 
 
 def dp_schedule(scenario: Scenario, model: DpModel, reward: str = "exact",
@@ -619,13 +731,13 @@ def dp_schedule(scenario: Scenario, model: DpModel, reward: str = "exact",
     ----------
     Recursion (18) and Proposition 3 of [1].
     """
-    d = DpTables.of(scenario, model, reward)
     if slotwise:
+        d = DpTables.of(scenario, model, reward)
         fill_slotwise(d)
-    else:
-        fill_compiled(d)
-    return _backtrack(d)
+        return _backtrack(d)
+    d = DpTables.of(scenario, model, reward, tables=False)
+    return _backtrack_runs(d, fill_compiled(d))
 
 
-__all__ = ["DP_MODELS", "DpModel", "DpTables", "check_dp_model", "dp_model", "dp_schedule",
-           "dp_schedule_from", "fill_compiled", "fill_slotwise"]
+__all__ = ["DP_MODELS", "DpModel", "DpRuns", "DpTables", "check_dp_model", "dp_model",
+           "dp_schedule", "dp_schedule_from", "fill_compiled", "fill_slotwise"]

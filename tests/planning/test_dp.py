@@ -5,7 +5,8 @@ On random cycle models (durations, generation offsets, probabilities, some
 pairs that cannot deliver, first cycles that come late or never), both
 models and both rewards: every cell's value, task, predecessor instant and
 class are equal (horizons many times the longest cycle, so that the
-compiled fill's ring of states wraps many times).
+compiled fill's ring of states wraps many times), and the schedule the
+compiled fill's runs lead back to is the tables' own.
 """
 
 from __future__ import annotations
@@ -43,9 +44,11 @@ def test_compiled_fill_equals_the_slotwise_recursion(kind, reward, N, T, seed) -
     slow = dp.DpTables.of(sc, model, reward)
     fast = dp.DpTables.of(sc, model, reward)
     dp.fill_slotwise(slow)
-    dp.fill_compiled(fast)
+    runs = dp.fill_compiled(fast)
     np.testing.assert_array_equal(fast.V, slow.V)
     np.testing.assert_array_equal(fast.back_task, slow.back_task)
     reached = fast.back_task >= -1
     np.testing.assert_array_equal(fast.back_t[reached], slow.back_t[reached])
     np.testing.assert_array_equal(fast.back_c[reached], slow.back_c[reached])
+    # The compiled fill's runs lead back to the same schedule and value as the tables.
+    assert dp._backtrack_runs(fast, runs) == dp._backtrack(slow)
