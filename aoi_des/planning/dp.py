@@ -497,15 +497,16 @@ def _fill(T: int, pairwise: bool, exact: bool, g0: np.ndarray, ok: np.ndarray, t
             first = False
             for n in range(lo, hi):
                 first = first or b0 <= ftau[n] < b0 + nb
+            # The value of the instant before (-inf before t = 1: no idle slot at t = 1).
             prev = VT[c, h0 - 1] if b0 > 1 else -math.inf
             runs, kind_now, task_now = 0, _IDLE - 1, -1
             for j in range(nb):
-                t = b0 + j
-                val, a = best[j], arg[j]
-                kind, task = (a, c) if pairwise else (0, a)
+                val = best[j]
+                kind, task = (arg[j], c) if pairwise else (0, arg[j])
                 if first:
                     # The first cycle, from the UAV's start (instant 0): class n of
                     # task n, or the best task in class 0.
+                    t = b0 + j
                     fv, fn = -math.inf, 0
                     for n in range(lo, hi):
                         if ftau[n] == t:
@@ -515,23 +516,16 @@ def _fill(T: int, pairwise: bool, exact: bool, g0: np.ndarray, ok: np.ndarray, t
                     if fv > val:
                         val, kind, task = fv, _FIRST, fn
                 # The idle branch: wait one slot in the same class.
-                if t >= 2 and prev > val:
-                    val, kind = prev, _IDLE
+                if prev > val:
+                    val, kind, task = prev, _IDLE, -1
                 elif not math.isfinite(val):
-                    kind = _NONE
-                if kind != kind_now or kind == _FIRST or (kind >= 0 and task != task_now):
+                    kind, task = _NONE, -1
+                if kind != kind_now or task != task_now or kind == _FIRST:
                     run_j[runs], run_k[runs], run_n[runs] = j, kind, task
                     run_val[runs] = val
                     runs += 1
                     kind_now, task_now = kind, task
                 prev = val
-                # np.argmax(V): the first largest cell in (t, c) order, the first nan if any.
-                if val >= top:
-                    if val > top or t < top_t or (t == top_t and c < top_c):
-                        top, top_t, top_c = val, t, c
-                elif val != val and (not nan or t < nan_t or (t == nan_t and c < nan_c)):
-                    nan, nan_t, nan_c = True, t, c
-                finite = finite or math.isfinite(val)
             run_j[runs] = nb
             r0 = runs_of[c]
             for r in range(runs):
@@ -542,6 +536,33 @@ def _fill(T: int, pairwise: bool, exact: bool, g0: np.ndarray, ok: np.ndarray, t
             # 3. The cells' values, choices and task states, run by run.
             for r in range(runs):
                 j0, j1, kind, task, val = run_j[r], run_j[r + 1], run_k[r], run_n[r], run_val[r]
+                # np.argmax(V): the first largest cell in (t, c) order (the first nan, if any).
+                if kind >= 0:  # finite values: the run's largest, at its first instant
+                    x = -math.inf
+                    for j in range(j0, j1):
+                        x = max(x, best[j])
+                    if x >= top:
+                        j = j0
+                        while best[j] != x:
+                            j += 1
+                        if x > top or b0 + j < top_t or (b0 + j == top_t and c < top_c):
+                            top, top_t, top_c = x, b0 + j, c
+                    finite = True
+                elif kind == _NONE:  # -inf, which never wins (cell (0, 0) is first), inf, nan
+                    for j in range(j0, j1):
+                        t, x = b0 + j, best[j]
+                        if x >= top:
+                            if x > top or t < top_t or (t == top_t and c < top_c):
+                                top, top_t, top_c = x, t, c
+                        elif x != x and (not nan or t < nan_t or (t == nan_t and c < nan_c)):
+                            nan, nan_t, nan_c = True, t, c
+                else:  # one value over the run, first at its first instant
+                    t = b0 + j0
+                    if val >= top and (val > top or t < top_t or (t == top_t and c < top_c)):
+                        top, top_t, top_c = val, t, c
+                    elif val != val and (not nan or t < nan_t or (t == nan_t and c < nan_c)):
+                        nan, nan_t, nan_c = True, t, c
+                    finite = finite or math.isfinite(val)
                 if not keep:
                     pass
                 elif kind >= 0:
