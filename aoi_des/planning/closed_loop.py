@@ -158,14 +158,14 @@ _CYCLES: LruCache[Cycle | None] = LruCache(
     "planning.closed_loop.cycles", CYCLES_KEPT,
     "the policies' cycles from their class's origin by scenario, designs, last task, task "
     "and instant")
-#: Decisions one process keeps for the policies (a few hundred bytes each: the state's key
-#: and a task index).
-DECISIONS_KEPT = 20_000
+#: Decisions one process keeps for the policies (the state's key, a few hundred bytes, and
+#: the cycle, most often one the cache of cycles holds too).
+DECISIONS_KEPT = 4096
 
-_DECISIONS: LruCache[int] = LruCache(
+_DECISIONS: LruCache[Cycle | None] = LruCache(
     "planning.closed_loop.decisions", DECISIONS_KEPT,
-    "the task each policy takes at its class's origin by policy, scenario, designs, instant, "
-    "last task and knowledge (-1: none)")
+    "the cycle each policy takes at its class's origin by policy, scenario, designs, instant, "
+    "last task and knowledge (None: none)")
 _MISSING = object()
 
 
@@ -205,26 +205,19 @@ class _ClosedLoop:
         There a policy's cycle depends on the last task, the task and the
         instant alone (:meth:`_origin`), and which task it takes on the
         instant, the last task and ``E[G]`` -- a function of the known
-        generations and the pending updates -- alone: the process keeps that
-        task (the cache ``planning.closed_loop.decisions``), and a decision
-        met before is the same cycle from the cache of cycles, with the
-        state's ``step``.
+        generations and the pending updates -- alone: the process keeps the
+        cycle it takes (the cache ``planning.closed_loop.decisions``), and a
+        state met before gets the same cycle, with its ``step``.
         """
-        origin = self._origin(s)
-        if origin is None:
+        if self._origin(s) is None:
             return self._decide(s)
         key = (self._decisions_key, s.now, s.last_task, s.known_generation, s.pending)
-        task = _DECISIONS.get(key)
-        if task is None:
-            d = self._decide(s)
-            _DECISIONS.put(key, -1 if d is None else d.cycle.task)
-            return d
-        if task < 0:
-            return None
-        c = _CYCLES.get((self._designs_key, s.last_task, task, s.now), _MISSING)
+        c = _DECISIONS.get(key, _MISSING)
         if c is _MISSING:
-            c = self._cycle(s, task, expected_generation(s), origin)
-        return decision(c, s.step)
+            d = self._decide(s)
+            _DECISIONS.put(key, None if d is None else d.cycle)
+            return d
+        return None if c is None else decision(c, s.step)
 
     def _decide(self, s: DecisionState) -> Decision | None:
         """The policy's rule (its class), the cycle from :meth:`_cycle` or :meth:`_first`."""
