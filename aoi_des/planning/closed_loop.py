@@ -295,11 +295,12 @@ class Retry(_ClosedLoop):
         self.plan = plan
 
     def decide(self, s: DecisionState) -> Decision | None:
-        e = expected_generation(s)
+        e: list[float] | None = None  # E[G], when a cycle is designed
         stale = [v.task for v in s.verdicts
                  if not v.success and s.known_generation[v.task] < v.generation_slot]
         if stale:
-            task = max(stale, key=lambda n: (s.now - e[n], -n))
+            e = expected_generation(s)
+            task = max(stale, key=lambda n: (s.now - e[n], -n))  # type: ignore[index]
             c = self._cycle(s, task, e)
             if c is not None:
                 return decision(c, s.step)
@@ -312,6 +313,8 @@ class Retry(_ClosedLoop):
             # The plan's cycle does not fit by T, or starts where an earlier
             # cycle of the plan (skipped or shortened here) would have ended:
             # that task's cycle from where and when the UAV is, else the next.
+            if e is None:
+                e = expected_generation(s)
             c = self._cycle(s, c.task, e)
             if c is not None:
                 return decision(c, k)
