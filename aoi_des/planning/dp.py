@@ -34,9 +34,14 @@ expected total AoI) or, with ``reward="approx"``, the paper's AoI gain
 *Filling the cells.* :class:`DpTables` holds the DP's model in slots and
 the cells being filled; :func:`fill_slotwise` is the recursion (18) one
 instant at a time in numpy, over whole arrays of classes and tasks (the
-reference), :func:`fill_compiled` the same recursion compiled, cell by
-cell, with the same values and choices (what :func:`dp_schedule` runs). A
-test checks that the two agree on every cell.
+reference), :func:`fill_compiled` the same recursion compiled, with the
+same values and choices (what :func:`dp_schedule` runs). The compiled fill
+keeps the cells' choices as runs of instants per class (:class:`DpRuns`:
+a run of idle slots, or of cycles of one task from one class), which is
+all a backtrack reads, and fills the tables only when asked: the planner
+and the re-solves of the receding horizon write no table of ``T x N``
+cells. A test checks that the two fills agree on every cell and that the
+runs lead back to the tables' schedule.
 
 References
 ----------
