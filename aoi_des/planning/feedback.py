@@ -266,15 +266,33 @@ class Knowledge:
         self.generation = [-int(scenario.timing.initial_age_slots)] * scenario.n_tasks
         # (arrival instant, verdict, success probability), by delivery order.
         self._queue: deque[tuple[int, Verdict, float]] = deque()
+        # With no delay, the verdicts arrived since the last epoch (applied at once).
+        self._arrived: list[Verdict] = []
 
     def deliver(self, verdict: Verdict, success_probability: float) -> None:
-        """An update was delivered at ``verdict.delivery_slot``; its verdict arrives later."""
-        self._queue.append((verdict.delivery_slot + self.delay, verdict, success_probability))
+        """An update was delivered at ``verdict.delivery_slot``; its verdict arrives later.
+
+        With no feedback delay it arrives at the delivery, which comes before
+        the next epoch (the end of the cycle): it is applied at once.
+        """
+        if self.delay:
+            self._queue.append((verdict.delivery_slot + self.delay, verdict,
+                                success_probability))
+            return
+        self._arrived.append(verdict)
+        if verdict.success and verdict.generation_slot > self.generation[verdict.task]:
+            self.generation[verdict.task] = verdict.generation_slot
 
     def state(self, now: int, cycles_done: int, position_m: np.ndarray, last_task: int,
               step: int) -> DecisionState:
         """The :class:`DecisionState` at epoch ``now`` (the verdicts arrived by then applied)."""
-        arrived: list[Verdict] = []
+        if not self.delay:
+            arrived, self._arrived = self._arrived, []
+            # DecisionState(...) without the generated __new__'s call: one per decision epoch.
+            return _tuple_new(DecisionState, (now, cycles_done, position_m, last_task,
+                                              tuple(self.generation), (), tuple(arrived),
+                                              step))
+        arrived = []
         q, generation = self._queue, self.generation
         while q and q[0][0] <= now:
             v = q.popleft()[1]
@@ -282,6 +300,5 @@ class Knowledge:
             if v.success and v.generation_slot > generation[v.task]:
                 generation[v.task] = v.generation_slot
         pending = tuple([Pending(v.task, v.generation_slot, P) for _, v, P in q]) if q else ()
-        # DecisionState(...) without the generated __new__'s call: one per decision epoch.
         return _tuple_new(DecisionState, (now, cycles_done, position_m, last_task,
                                           tuple(generation), pending, tuple(arrived), step))
