@@ -11,7 +11,11 @@ is" in :mod:`aoi_des.planning.feedback`). From the origin of its class (where
 a cycle of the last task ends: its templates start there) a cycle depends
 on the last task, the task and the epoch alone; the process keeps those
 shifted to their epoch (the cache ``planning.closed_loop.cycles``), which
-the replications that reach the same epoch share. ``E[G_n]`` below is the
+the replications that reach the same epoch share; and there every policy
+but ``retry`` takes its task from the epoch, the last task and what the UAV
+knows of the BS alone, which the process keeps too (the cache
+``planning.closed_loop.decisions``: a replication that meets a state met
+before takes the same cycle without deciding again). ``E[G_n]`` below is the
 expected generation of task n's freshest update at the BS given what the
 UAV knows (:func:`~aoi_des.planning.feedback.expected_generation`: with no
 feedback delay, the realized generation ``G_n``), and a task's *age* is
@@ -48,9 +52,9 @@ cannot deliver by T is skipped, and the policy stops when none can.
     per-task states ``E[G_n]``); its first cycle is executed. Solutions are
     memoized per process by ``(now, last task, E[G])``, so replications that
     share their history up to an epoch share its DP (on the paper scenario
-    about 1 ms per solve of the remaining horizon, 4 ms from the start:
-    the cells of every remaining slot, whose costs dominate the policy's
-    replications).
+    about 0.3 ms per solve of the 6-7 thousand slots that typically remain,
+    1.3 ms from the start: the cells of every remaining slot, the largest
+    cost of the policy's replications).
 
 Whittle index (derivation)
 --------------------------
@@ -154,6 +158,14 @@ _CYCLES: LruCache[Cycle | None] = LruCache(
     "planning.closed_loop.cycles", CYCLES_KEPT,
     "the policies' cycles from their class's origin by scenario, designs, last task, task "
     "and instant")
+#: Decisions one process keeps for the policies (the state's key, a few hundred bytes, and
+#: the cycle, most often one the cache of cycles holds too).
+DECISIONS_KEPT = 4096
+
+_DECISIONS: LruCache[Cycle | None] = LruCache(
+    "planning.closed_loop.decisions", DECISIONS_KEPT,
+    "the cycle each policy takes at its class's origin by policy, scenario, designs, instant, "
+    "last task and knowledge (None: none)")
 _MISSING = object()
 
 
@@ -185,6 +197,31 @@ class _ClosedLoop:
         # Where each class's templates start (as floats), and the designs in a cache key.
         self._origins = tuple(tuple(float(x) for x in o) for o in designs.origins_m)
         self._designs_key = (self.scenario.digest(), designs.cycle_method, designs.exact)
+        self._decisions_key: tuple[Any, ...] = (self.name, *self._designs_key)
+
+    def decide(self, s: DecisionState) -> Decision | None:
+        """The policy's decision (:meth:`_decide`), memoized per process at the class's origin.
+
+        There a policy's cycle depends on the last task, the task and the
+        instant alone (:meth:`_origin`), and which task it takes on the
+        instant, the last task and ``E[G]`` -- a function of the known
+        generations and the pending updates -- alone: the process keeps the
+        cycle it takes (the cache ``planning.closed_loop.decisions``), and a
+        state met before gets the same cycle, with its ``step``.
+        """
+        if self._origin(s) is None:
+            return self._decide(s)
+        key = (self._decisions_key, s.now, s.last_task, s.known_generation, s.pending)
+        c = _DECISIONS.get(key, _MISSING)
+        if c is _MISSING:
+            d = self._decide(s)
+            _DECISIONS.put(key, None if d is None else d.cycle)
+            return d
+        return None if c is None else decision(c, s.step)
+
+    def _decide(self, s: DecisionState) -> Decision | None:
+        """The policy's rule (its class), the cycle from :meth:`_cycle` or :meth:`_first`."""
+        raise NotImplementedError
 
     def _origin(self, s: DecisionState) -> tuple[float, ...] | None:
         """The origin of ``s.last_task``'s class when the UAV is there (templates), else None.
@@ -258,11 +295,12 @@ class Retry(_ClosedLoop):
         self.plan = plan
 
     def decide(self, s: DecisionState) -> Decision | None:
-        e = expected_generation(s)
+        e: list[float] | None = None  # E[G], when a cycle is designed
         stale = [v.task for v in s.verdicts
                  if not v.success and s.known_generation[v.task] < v.generation_slot]
         if stale:
-            task = max(stale, key=lambda n: (s.now - e[n], -n))
+            e = expected_generation(s)
+            task = max(stale, key=lambda n: (s.now - e[n], -n))  # type: ignore[index]
             c = self._cycle(s, task, e)
             if c is not None:
                 return decision(c, s.step)
@@ -275,6 +313,8 @@ class Retry(_ClosedLoop):
             # The plan's cycle does not fit by T, or starts where an earlier
             # cycle of the plan (skipped or shortened here) would have ended:
             # that task's cycle from where and when the UAV is, else the next.
+            if e is None:
+                e = expected_generation(s)
             c = self._cycle(s, c.task, e)
             if c is not None:
                 return decision(c, k)
@@ -286,7 +326,7 @@ class MaxAge(_ClosedLoop):
 
     name = "max-age"
 
-    def decide(self, s: DecisionState) -> Decision | None:
+    def _decide(self, s: DecisionState) -> Decision | None:
         e = expected_generation(s)
         order = sorted(range(self.scenario.n_tasks), key=lambda n: (e[n], n))
         return self._first(s, order, e)
@@ -329,7 +369,7 @@ class MaxGain(_ByScore):
 
     name = "max-gain"
 
-    def decide(self, s: DecisionState) -> Decision | None:
+    def _decide(self, s: DecisionState) -> Decision | None:
         T, now = self.scenario.horizon_slots, s.now
         return self._best_shifted(s, lambda P, g, d, g_prev: P * (g - g_prev) * (T - d + 1)
                                   / (d - now))
@@ -340,7 +380,7 @@ class Whittle(_ByScore):
 
     name = "whittle"
 
-    def decide(self, s: DecisionState) -> Decision | None:
+    def _decide(self, s: DecisionState) -> Decision | None:
         now = s.now
         return self._best_shifted(s, lambda P, g, d, g_prev: whittle_index(g - g_prev, P,
                                                                            d - now))
@@ -369,6 +409,7 @@ class RollingDp(_ClosedLoop):
                                 first_probability=base.probability[o])
             for o in range(self.scenario.n_tasks)))
         self.key = (self.scenario.digest(), designs.cycle_method, designs.exact, self.reward)
+        self._decisions_key = (self.name, *self.key)
 
     def order(self, s: DecisionState, expected: list[float]) -> tuple[int, ...]:
         """The DP's task order from the state (memoized per process)."""
@@ -380,7 +421,7 @@ class RollingDp(_ClosedLoop):
                 self.reward)))
         return order
 
-    def decide(self, s: DecisionState) -> Decision | None:
+    def _decide(self, s: DecisionState) -> Decision | None:
         e = expected_generation(s)
         return self._first(s, self.order(s, e), e)
 

@@ -34,9 +34,14 @@ expected total AoI) or, with ``reward="approx"``, the paper's AoI gain
 *Filling the cells.* :class:`DpTables` holds the DP's model in slots and
 the cells being filled; :func:`fill_slotwise` is the recursion (18) one
 instant at a time in numpy, over whole arrays of classes and tasks (the
-reference), :func:`fill_compiled` the same recursion compiled, cell by
-cell, with the same values and choices (what :func:`dp_schedule` runs). A
-test checks that the two agree on every cell.
+reference), :func:`fill_compiled` the same recursion compiled, with the
+same values and choices (what :func:`dp_schedule` runs). The compiled fill
+keeps the cells' choices as runs of instants per class (:class:`DpRuns`:
+a run of idle slots, or of cycles of one task from one class), which is
+all a backtrack reads, and fills the tables only when asked: the planner
+and the re-solves of the receding horizon write no table of ``T x N``
+cells. A test checks that the two fills agree on every cell and that the
+runs lead back to the tables' schedule.
 
 References
 ----------
@@ -195,9 +200,8 @@ def dp_schedule_from(scenario: Scenario, model: DpModel, start_slot: int,
     if horizon < 1:
         return []
     d = DpTables.of(scenario, model, reward, horizon,
-                   np.asarray(state, dtype=float) - float(start_slot))
-    fill_compiled(d)
-    return _backtrack(d)[0]
+                   np.asarray(state, dtype=float) - float(start_slot), tables=False)
+    return _backtrack_runs(d, fill_compiled(d))[0]
 
 
 # ---------------------------------------------------------------------------
@@ -209,8 +213,12 @@ class DpTables:
 
     ``V[t, m]`` best total reward [slots^2]; ``back_task`` the task of the
     cycle ending at the cell (-1 idle, -2 unreachable), ``back_t``,
-    ``back_c`` the predecessor cell. The task states along the best paths
-    (``E[G_n]`` or the last ``g_n``) [slot] live in the fills.
+    ``back_c`` the predecessor cell. Each is stored class by class
+    (Fortran order: the instants of one class are contiguous, as the
+    compiled fill writes them). Without ``tables`` they have no rows: the
+    compiled fill keeps only its runs (:func:`fill_compiled`), all a
+    backtrack needs. The task states along the best paths (``E[G_n]`` or
+    the last ``g_n``) [slot] live in the fills.
     """
 
     T: int
@@ -233,7 +241,7 @@ class DpTables:
 
     @classmethod
     def of(cls, scenario: Scenario, model: DpModel, reward: str, horizon: int | None = None,
-           initial_state: np.ndarray | None = None) -> DpTables:
+           initial_state: np.ndarray | None = None, tables: bool = True) -> DpTables:
         T = scenario.horizon_slots if horizon is None else int(horizon)
         N = scenario.n_tasks
         M = model.duration.shape[0]
@@ -241,6 +249,7 @@ class DpTables:
             else np.asarray(initial_state, dtype=float)
         ok = np.isfinite(model.duration)
         f_ok = np.isfinite(model.first_duration)
+        rows = T + 1 if tables else 0
         return cls(
             T=T, N=N, M=M, pairwise=model.kind == "pairwise", exact=reward == "exact", g0=g0,
             ok=ok,
@@ -250,10 +259,10 @@ class DpTables:
             ftau=np.where(f_ok, model.first_duration, -1).astype(np.int64),
             fTs=np.where(f_ok, model.first_generation_offset, 0.0),
             fP=model.first_probability,
-            V=np.full((T + 1, M), -np.inf),
-            back_task=np.full((T + 1, M), -2, dtype=np.int64),
-            back_t=np.zeros((T + 1, M), dtype=np.int64),
-            back_c=np.zeros((T + 1, M), dtype=np.int64),
+            V=np.full((M, rows), -np.inf).T,
+            back_task=np.full((M, rows), -2, dtype=np.int64).T,
+            back_t=np.zeros((M, rows), dtype=np.int64).T,
+            back_c=np.zeros((M, rows), dtype=np.int64).T,
         )
 
     def updated_state(self, g_prev: np.ndarray, p: np.ndarray, g: np.ndarray) -> np.ndarray:
@@ -334,157 +343,322 @@ def fill_slotwise(d: DpTables) -> None:
             state[t, c_idx, n_idx] = d.updated_state(e, p_n, g)
 
 
-def fill_compiled(d: DpTables) -> None:
+def fill_compiled(d: DpTables) -> DpRuns:
     """The DP recursion of :func:`fill_slotwise`, compiled: the same cells, values and choices.
 
     A cycle lasts at least ``tau_min`` slots, so every cycle ending in a
-    block of ``tau_min`` instants starts before the block: the candidates of
-    a block are computed from final cells, pair (class, task) by pair, over
-    the block's instants (consecutive cells of one pair: memory read in
-    order); then the block's instants are finished one at a time (the first
-    cycle, the idle branch, the new cells' states). Each cell's task states
-    and value are kept in a ring of the last ``tau_max + tau_min + 1``
-    instants (no cycle reaches further back). :func:`_fill` is the loop.
+    block of ``tau_min`` instants starts before the block: the cells of a
+    block are computed from final cells of earlier blocks (the cycles) and
+    from the previous instant of their own class (the idle branch), so a
+    block is finished class by class. Each cell's task states and value are
+    kept in a ring of the last ``tau_max + tau_min + 1`` instants (no cycle
+    reaches further back). :func:`_fill` is the loop.
+
+    Returns
+    -------
+    DpRuns
+        The cells' choices as runs of instants per class, and the best
+        cell: what :func:`_backtrack_runs` reads (the tables, when ``d``
+        has them, are filled too).
     """
     tau_min = int(d.tau[d.ok].min()) if d.ok.any() else d.T + 1
     tau_max = int(d.tau[d.ok].max()) if d.ok.any() else 0
-    _fill(d.T, d.pairwise, d.exact, d.g0, d.ok, d.tau, d.Ts, d.P, d.ftau, d.fTs, d.fP, d.V,
-          d.back_task, d.back_t, d.back_c, max(1, min(tau_min, d.T)), tau_max)
+    M = d.M
+    start = np.empty((M, d.T + 1), dtype=np.int64)
+    kind = np.empty((M, d.T + 1), dtype=np.int64)
+    task = np.empty((M, d.T + 1), dtype=np.int64)
+    count = np.zeros(M, dtype=np.int64)
+    t, c, top, finite = _fill(d.T, d.pairwise, d.exact, d.g0, d.ok, d.tau, d.Ts, d.P, d.ftau,
+                              d.fTs, d.fP, d.V, d.back_task, d.back_t, d.back_c,
+                              max(1, min(tau_min, d.T)), tau_max, start, kind, task, count)
+    return DpRuns(start, kind, task, count, int(t), int(c), float(top), bool(finite))
+
+
+@dataclass(frozen=True)
+class DpRuns:
+    """The compiled fill's choices, as runs of instants per class, and its best cell.
+
+    Run ``r`` of class ``c`` covers the instants ``start[c, r]`` up to the
+    next run's start (or ``T``); ``kind[c, r]`` is ``-3`` (idle: each cell
+    from the previous instant), ``-2`` (unreachable), ``-1`` (the first
+    cycle, of task ``task[c, r]``) or the origin class ``m >= 0`` of cycles
+    of task ``task[c, r]`` (each from instant ``t - tau[m, task]``).
+    ``count[c]`` runs per class. The best cell is ``np.argmax(V)``'s
+    (the first largest in ``(t, c)`` order, the first nan if any), of value
+    ``top``; ``finite``: whether any cell is finite.
+    """
+
+    start: np.ndarray
+    kind: np.ndarray
+    task: np.ndarray
+    count: np.ndarray
+    t: int
+    c: int
+    top: float
+    finite: bool
+
+
+#: The kinds of a cell's task states in :func:`_fill`'s runs (an origin class is >= 0).
+_IDLE, _NONE, _FIRST = -3, -2, -1
 
 
 @kernel
 def _fill(T: int, pairwise: bool, exact: bool, g0: np.ndarray, ok: np.ndarray, tau: np.ndarray,
           Ts: np.ndarray, P: np.ndarray, ftau: np.ndarray, fTs: np.ndarray, fP: np.ndarray,
           V: np.ndarray, back_task: np.ndarray, back_t: np.ndarray, back_c: np.ndarray,
-          block: int, tau_max: int) -> None:
+          block: int, tau_max: int, run_start: np.ndarray, run_kind: np.ndarray,
+          run_task: np.ndarray, runs_of: np.ndarray) -> tuple[int, int, float, bool]:
     """:func:`fill_slotwise`'s recursion on the arrays of :class:`DpTables` (filled in place).
 
-    ``S[c, n, t % ring]`` holds the task-``n`` state of cell ``(t, c)`` and
-    ``VT[c, t % ring]`` its value. Per instant, the branches in the
-    recursion's order: the best cycle ending there per class (the first
-    origin class or task of equals), the first cycle if strictly better,
-    the idle branch if strictly better; then the new cell's states.
+    The runs of every class go to ``run_start``, ``run_kind``,
+    ``run_task`` and ``runs_of`` (:class:`DpRuns`); the tables are filled
+    when they have rows. Returns the best cell ``(t, c)``, its value and
+    whether any cell is finite (:class:`DpRuns`).
 
-    The candidates of one pair (class, task) over a block read the pair's
-    values and states at consecutive instants: one contiguous stretch of
-    ``VT`` and of ``S`` per turn of the ring, computed element by element
-    with the recursion's arithmetic (``float(u)`` and the weights
-    ``T - t + 1`` read from tables), branch-free so that the compiler
-    vectorizes it. A candidate is kept only when strictly better, so the
-    predecessor instant is that of the class or task it records
-    (``t - tau``), or 0 where none was kept.
+    ``S[c, n, t % ring]`` holds the task-``n`` state of cell ``(t, c)`` and
+    ``VT[c, t % ring]`` its value. Per block and class, three passes:
+
+    1. the best cycle ending at each instant (the first origin class or
+       task of equals): the candidates of one pair (class, task) read the
+       pair's values and states at consecutive instants, one contiguous
+       stretch of ``VT`` and of ``S`` per turn of the ring, computed
+       element by element with the recursion's arithmetic (``float(u)``
+       and the weights ``T - t + 1`` read from tables) and kept when
+       strictly better, branch-free between two buffers so that the
+       compiler vectorizes it;
+    2. per instant, in order, the recursion's branches: that cycle, the
+       first cycle if strictly better, the idle branch if strictly better;
+       the cell's value and choice, and its task states' source as runs of
+       instants (idle, unreachable, the first cycle, cycles from one
+       origin class of one task);
+    3. the task states, run by run and task by task: a constant over an
+       idle run (the state before it), ``g0`` where unreachable, the
+       source cells' states over a run of cycles (contiguous in the ring,
+       their sources too), the cycle's task updated.
+
+    An unreachable cell's states are never read into a reachable cell
+    (its value is ``-inf``: no cycle from it and no idle slot after it is
+    ever strictly better), so they are ``g0``.
     """
     M, N = tau.shape
     ring = tau_max + block + 1
+    # Every slot is written before it is read (a cycle reads instants >= 1 of earlier
+    # blocks, the idle branch the previous instant from t = 2 on): no initial fill.
     S = np.empty((M, N, ring))
-    for m in range(M):
-        for n in range(N):
-            S[m, n, :] = g0[n]
-    VT = np.full((M, ring), -math.inf)
+    VT = np.empty((M, ring))
     W = np.empty(T + 1)  # the weights T - t + 1 [slots], and the instants as floats
     UF = np.empty(T + 1)
     for t in range(T + 1):
         W[t] = float(T - t + 1)
         UF[t] = float(t)
-    best = np.empty((M, block))
-    arg = np.empty((M, block), dtype=np.int64)
-    start = np.empty((M, block), dtype=np.int64)
+    K = M if pairwise else N  # candidates of a class: one per origin class, or per task
+    bv = np.empty((2, block))
+    ba = np.empty((2, block), dtype=np.int64)
+    run_j = np.empty(block + 1, dtype=np.int64)  # first instant (in the block) of each run
+    run_k = np.empty(block, dtype=np.int64)  # _IDLE, _NONE, _FIRST, or the origin class
+    run_n = np.empty(block, dtype=np.int64)
+    keep = V.shape[0] > 0  # the tables are filled
+    top, top_t, top_c = -math.inf, 0, 0  # cell (0, 0), -inf: every cell's value is -inf
+    nan, nan_t, nan_c, finite = False, 0, 0, False
+    run_val = np.empty(block)  # the value of an idle run, or of the first cycle
     for b0 in range(1, T + 1, block):
         nb = min(block, T + 1 - b0)
-        best[:, :nb] = -math.inf
-        arg[:, :nb] = 0
-        # Candidates (m, n): a cycle of n started at u = t - tau[m, n] in class m;
-        # pairwise, it lands in class n (reduced over m), else in class 0 (over n).
-        for n in range(N):
-            for m in range(M):
+        h0 = b0 % ring
+        for c in range(M):
+            # 1. The best cycle ending at each instant of the block.
+            bi = 0
+            for j in range(nb):
+                bv[0, j] = -math.inf
+                ba[0, j] = 0
+            for k in range(K):
+                m, n = (k, c) if pairwise else (0, k)
                 if not ok[m, n]:
                     continue
-                c = n if pairwise else 0
-                who = m if pairwise else n
+                ib, ia, ob, oa = bv[bi], ba[bi], bv[1 - bi], ba[1 - bi]
                 tmn, p, ts = tau[m, n], P[m, n], Ts[m, n]
                 # Instants with u = t - tau >= 1, in stretches that do not wrap the ring.
-                j = max(0, 1 + tmn - b0)
+                j = min(max(0, 1 + tmn - b0), nb)
+                for i in range(j):
+                    ob[i] = ib[i]
+                    oa[i] = ia[i]
                 slot = (b0 + j - tmn) % ring
                 while j < nb:
                     seg = min(nb - j, ring - slot)
                     u0 = b0 + j - tmn
                     vt, ss = VT[m, slot:slot + seg], S[m, n, slot:slot + seg]
                     uf, ww = UF[u0:u0 + seg], W[b0 + j:b0 + j + seg]
-                    bb, aa = best[c, j:j + seg], arg[c, j:j + seg]
-                    for k in range(seg):
-                        v = vt[k] + p * ((uf[k] + ts) - ss[k]) * ww[k]
-                        better = v > bb[k]
-                        bb[k] = v if better else bb[k]
-                        aa[k] = who if better else aa[k]
+                    xb, xa, yb, ya = ib[j:j + seg], ia[j:j + seg], ob[j:j + seg], oa[j:j + seg]
+                    for i in range(seg):
+                        v = vt[i] + p * ((uf[i] + ts) - ss[i]) * ww[i]
+                        x, a = xb[i], xa[i]
+                        yb[i] = max(x, v)  # v if v > x else x
+                        ya[i] = a + (k - a) * (v > x)
                     j += seg
                     slot = 0
-        for c in range(M):
+                bi = 1 - bi
+            best, arg = bv[bi], ba[bi]
+            # 2. The cells' choices, instant by instant, as runs.
+            lo, hi = (c, c + 1) if pairwise else (0, N)
+            first = False
+            for n in range(lo, hi):
+                first = first or b0 <= ftau[n] < b0 + nb
+            # The value of the instant before (-inf before t = 1: no idle slot at t = 1).
+            prev = VT[c, h0 - 1] if b0 > 1 else -math.inf
+            runs, kind_now, task_now = 0, _IDLE - 1, -1
             for j in range(nb):
-                if best[c, j] > -math.inf:
-                    start[c, j] = b0 + j - (tau[arg[c, j], c] if pairwise else tau[0, arg[c, j]])
-                else:
-                    start[c, j] = 0
-        for j in range(nb):
-            t = b0 + j
-            w = W[t]
-            here = t % ring
-            prev = here - 1 if here > 0 else ring - 1
-            reach_any = False
-            for c in range(M):
-                # The first cycle, from the UAV's start (instant 0): class n of
-                # task n, or the best task in class 0.
-                fv, fn = -math.inf, 0
-                lo, hi = (c, c + 1) if pairwise else (0, N)
-                for n in range(lo, hi):
-                    if ftau[n] == t:
-                        x = fP[n] * (fTs[n] - g0[n]) * w
-                        if x > fv:
-                            fv, fn = x, n
-                if pairwise:
-                    val, task, fc, ft = best[c, j], c, arg[c, j], start[c, j]
-                else:
-                    val, task, fc, ft = best[c, j], arg[c, j], 0, start[c, j]
-                if fv > val:
-                    val, task, fc, ft = fv, fn, -1, 0
+                val = best[j]
+                kind, task = (arg[j], c) if pairwise else (0, arg[j])
+                if first:
+                    # The first cycle, from the UAV's start (instant 0): class n of
+                    # task n, or the best task in class 0.
+                    t = b0 + j
+                    fv, fn = -math.inf, 0
+                    for n in range(lo, hi):
+                        if ftau[n] == t:
+                            x = fP[n] * (fTs[n] - g0[n]) * W[t]
+                            if x > fv:
+                                fv, fn = x, n
+                    if fv > val:
+                        val, kind, task = fv, _FIRST, fn
                 # The idle branch: wait one slot in the same class.
-                if t >= 2 and VT[c, prev] > val:
-                    val, task, fc, ft = VT[c, prev], -1, c, t - 1
-                best[c, j], arg[c, j], start[c, j] = val, task, ft
-                back_c[t, c] = fc
-                reach_any = reach_any or math.isfinite(val)
-            if not reach_any:
-                for c in range(M):
-                    back_c[t, c] = 0
-                    VT[c, here] = -math.inf
-                    for n in range(N):
-                        S[c, n, here] = g0[n]
-                continue
-            for c in range(M):
-                val, task, ft, fc = best[c, j], arg[c, j], start[c, j], back_c[t, c]
-                reach = math.isfinite(val)
-                V[t, c] = val
-                VT[c, here] = val
-                back_task[t, c] = task if reach else -2
-                back_t[t, c] = ft
-                src = 0
-                if fc >= 0:
-                    # ft % ring, stepped back from here (a cycle or the idle slot
-                    # lies less than a ring back; an unreachable cell's ft is 0).
-                    src = here - (t - ft) if t - ft < ring else ft % ring
-                    if src < 0:
-                        src += ring
-                    for n in range(N):
-                        S[c, n, here] = S[fc, n, src]
+                if prev > val:
+                    val, kind, task = prev, _IDLE, -1
+                elif not math.isfinite(val):
+                    kind, task = _NONE, -1
+                if kind != kind_now or task != task_now or kind == _FIRST:
+                    run_j[runs], run_k[runs], run_n[runs] = j, kind, task
+                    run_val[runs] = val
+                    runs += 1
+                    kind_now, task_now = kind, task
+                prev = val
+            run_j[runs] = nb
+            r0 = runs_of[c]
+            for r in range(runs):
+                run_start[c, r0 + r] = b0 + run_j[r]
+                run_kind[c, r0 + r] = run_k[r]
+                run_task[c, r0 + r] = run_n[r]
+            runs_of[c] = r0 + runs
+            # 3. The cells' values, choices and task states, run by run.
+            for r in range(runs):
+                j0, j1, kind, task, val = run_j[r], run_j[r + 1], run_k[r], run_n[r], run_val[r]
+                # np.argmax(V): the first largest cell in (t, c) order (the first nan, if any).
+                if kind >= 0:  # finite values: the run's largest, at its first instant
+                    x = -math.inf
+                    for j in range(j0, j1):
+                        x = max(x, best[j])
+                    if x >= top:
+                        j = j0
+                        while best[j] != x:
+                            j += 1
+                        if x > top or b0 + j < top_t or (b0 + j == top_t and c < top_c):
+                            top, top_t, top_c = x, b0 + j, c
+                    finite = True
+                elif kind == _NONE:  # -inf, which never wins (cell (0, 0) is first), inf, nan
+                    for j in range(j0, j1):
+                        t, x = b0 + j, best[j]
+                        if x >= top:
+                            if x > top or t < top_t or (t == top_t and c < top_c):
+                                top, top_t, top_c = x, t, c
+                        elif x != x and (not nan or t < nan_t or (t == nan_t and c < nan_c)):
+                            nan, nan_t, nan_c = True, t, c
+                else:  # one value over the run, first at its first instant
+                    t = b0 + j0
+                    if val >= top and (val > top or t < top_t or (t == top_t and c < top_c)):
+                        top, top_t, top_c = val, t, c
+                    elif val != val and (not nan or t < nan_t or (t == nan_t and c < nan_c)):
+                        nan, nan_t, nan_c = True, t, c
+                    finite = finite or math.isfinite(val)
+                if not keep:
+                    pass
+                elif kind >= 0:
+                    tk = tau[kind, task]
+                    for j in range(j0, j1):
+                        t = b0 + j
+                        V[t, c] = best[j]
+                        back_task[t, c] = task
+                        back_t[t, c] = t - tk
+                        back_c[t, c] = kind
+                elif kind == _IDLE:
+                    for j in range(j0, j1):
+                        t = b0 + j
+                        V[t, c] = val
+                        back_task[t, c] = -1
+                        back_t[t, c] = t - 1
+                        back_c[t, c] = c
+                elif kind == _FIRST:
+                    t = b0 + j0
+                    V[t, c] = val
+                    back_task[t, c] = task
+                    back_t[t, c] = 0
+                    back_c[t, c] = -1
                 else:
-                    for n in range(N):
-                        S[c, n, here] = g0[n]
-                n = task
-                if reach and n >= 0:
-                    if fc < 0:
-                        p, g, e = fP[n], fTs[n], g0[n]
+                    for j in range(j0, j1):
+                        t = b0 + j
+                        fc, n = (arg[j], c) if pairwise else (0, arg[j])
+                        V[t, c] = best[j]
+                        back_task[t, c] = -2
+                        back_t[t, c] = t - tau[fc, n] if best[j] > -math.inf else 0
+                        back_c[t, c] = fc
+                j = j0
+                h = (h0 + j) % ring
+                while j < j1:
+                    seg = min(j1 - j, ring - h)
+                    out = VT[c, h:h + seg]
+                    if kind >= 0 or kind == _NONE:
+                        src = best[j:j + seg]
+                        for i in range(seg):
+                            out[i] = src[i]
                     else:
-                        p, g, e = P[fc, n], ft + Ts[fc, n], S[fc, n, src]
-                    S[c, n, here] = p * g + (1 - p) * e if exact else g
+                        for i in range(seg):
+                            out[i] = val
+                    j += seg
+                    h = 0
+                if kind < 0:
+                    for n in range(N):
+                        if kind == _IDLE:
+                            x = S[c, n, (h0 + j0 - 1) % ring]
+                        else:
+                            x = g0[n]
+                            if kind == _FIRST and n == task:
+                                p = fP[n]
+                                x = p * fTs[n] + (1 - p) * x if exact else fTs[n]
+                        j = j0
+                        h = (h0 + j) % ring
+                        while j < j1:
+                            seg = min(j1 - j, ring - h)
+                            out = S[c, n, h:h + seg]
+                            for i in range(seg):
+                                out[i] = x
+                            j += seg
+                            h = 0
+                    continue
+                # Cycles of `task` from class `kind`, started tau slots before.
+                tk = tau[kind, task]
+                p, ts = P[kind, task], Ts[kind, task]
+                for n in range(N):
+                    j = j0
+                    h = (h0 + j) % ring
+                    s = (b0 + j - tk) % ring
+                    while j < j1:
+                        seg = min(j1 - j, ring - h, ring - s)
+                        out, src = S[c, n, h:h + seg], S[kind, n, s:s + seg]
+                        if n != task:
+                            for i in range(seg):
+                                out[i] = src[i]
+                        else:
+                            uf = UF[b0 + j - tk:b0 + j - tk + seg]
+                            if exact:
+                                for i in range(seg):
+                                    out[i] = p * (uf[i] + ts) + (1 - p) * src[i]
+                            else:
+                                for i in range(seg):
+                                    out[i] = uf[i] + ts
+                        j += seg
+                        h = (h + seg) % ring
+                        s = (s + seg) % ring
+    if nan:
+        return nan_t, nan_c, math.nan, finite
+    return top_t, top_c, top, finite
 
 
 def _backtrack(d: DpTables) -> tuple[list[int], list[int], float]:
@@ -508,6 +682,50 @@ def _backtrack(d: DpTables) -> tuple[list[int], list[int], float]:
         if c < 0:
             break
     return seq[::-1], deliveries[::-1], float(d.V[t_end, c_end])
+
+
+def _backtrack_runs(d: DpTables, runs: DpRuns) -> tuple[list[int], list[int], float]:
+    """:func:`_backtrack` on the compiled fill's runs (the same schedule and value)."""
+    top = runs.top
+    if top == -math.inf or (not math.isfinite(top) and not runs.finite):
+        return [], [], 0.0
+    seq, deliveries = _walk(runs.start, runs.kind, runs.task, runs.count, d.tau, runs.t, runs.c)
+    return seq.tolist(), deliveries.tolist(), top
+
+
+@kernel
+def _walk(start: np.ndarray, kind: np.ndarray, task: np.ndarray, count: np.ndarray,
+          tau: np.ndarray, t: int, c: int) -> tuple[np.ndarray, np.ndarray]:
+    """The best path back from cell ``(t, c)`` through the runs (:class:`DpRuns`).
+
+    Returns the tasks of its cycles and their delivery instants, in order.
+    An idle run is crossed at once (its cells lead to the instant before
+    it); an unreachable cell ends the walk (only the best cell of a
+    ``nan`` value can be one).
+    """
+    seq = np.empty(t + 1, dtype=np.int64)
+    deliveries = np.empty(t + 1, dtype=np.int64)
+    k = 0
+    while t > 0:
+        lo, hi = 0, count[c]  # the last run starting at or before t
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            if start[c, mid] <= t:
+                lo = mid
+            else:
+                hi = mid
+        kd, n = kind[c, lo], task[c, lo]
+        if kd == _IDLE:
+            t = start[c, lo] - 1
+            continue
+        if kd == _NONE:
+            break
+        seq[k], deliveries[k] = n, t
+        k += 1
+        if kd == _FIRST:
+            break
+        t, c = t - tau[kd, n], kd
+    return seq[:k][::-1].copy(), deliveries[:k][::-1].copy()
 
 
 def dp_schedule(scenario: Scenario, model: DpModel, reward: str = "exact",
@@ -539,13 +757,13 @@ def dp_schedule(scenario: Scenario, model: DpModel, reward: str = "exact",
     ----------
     Recursion (18) and Proposition 3 of [1].
     """
-    d = DpTables.of(scenario, model, reward)
     if slotwise:
+        d = DpTables.of(scenario, model, reward)
         fill_slotwise(d)
-    else:
-        fill_compiled(d)
-    return _backtrack(d)
+        return _backtrack(d)
+    d = DpTables.of(scenario, model, reward, tables=False)
+    return _backtrack_runs(d, fill_compiled(d))
 
 
-__all__ = ["DP_MODELS", "DpModel", "DpTables", "check_dp_model", "dp_model", "dp_schedule",
-           "dp_schedule_from", "fill_compiled", "fill_slotwise"]
+__all__ = ["DP_MODELS", "DpModel", "DpRuns", "DpTables", "check_dp_model", "dp_model",
+           "dp_schedule", "dp_schedule_from", "fill_compiled", "fill_slotwise"]
