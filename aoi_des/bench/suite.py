@@ -33,6 +33,7 @@ from .vectorized import vectorized_vs_rng_floor, vectorized_vs_simpy
 
 __all__ = [
     "FULL",
+    "LIMITS",
     "MEASUREMENTS",
     "QUICK",
     "Sizes",
@@ -77,6 +78,46 @@ _ROWS: dict[str, tuple[str, ...]] = {"parallel_speedup": PARALLEL_ROWS,
 MEASUREMENTS = tuple(row for n in _RUNNERS for row in _ROWS.get(n, (n,)))
 """Names of the measurements (the rows of the output), in the order they run."""
 
+#: What limits each measurement, from its last profile on the project's 2-core machine: a
+#: missed row's record carries it (``limits``) with the command that profiles the row
+#: again (``profile_command``), and the table prints both. A row's module docstring
+#: says what it times; ``docs/performance.md`` gives the profiles' figures.
+LIMITS: dict[str, str] = {
+    "simpy_overhead": "SimPy's own event machinery (step, schedule, the generator resumes): "
+                      "one event per cycle's attempts is the model's floor",
+    "event_vs_slot": "the engine's events per replication (one per flight, sensing block "
+                     "and upload)",
+    "vectorized_vs_simpy": "the SimPy side's events (see simpy_overhead)",
+    "vectorized_vs_rng_floor": "reading each uniform once and the AoI table look-ups per "
+                               "task",
+    "importance_sampling": "the tilted streams' extra uniforms and the log weights",
+    "randomized_policy": "planning the task orders (one per replications_per_order "
+                         "replications)",
+    "closed_loop": "the closed-loop engine path (the state made at each decision epoch, "
+                   "each delivery recorded) and rolling-dp's DP re-solves for histories "
+                   "no earlier replication met",
+    "parallel_speedup": "the machine's own scaling of two busy processes "
+                        "(parallel_ceiling) and the driver's chunks",
+    "parallel_ceiling": "the virtual machine's second core under load",
+    "memory_per_replication": "the result table's columns and one chunk's working memory",
+    "planner": "Python around the compiled kernels per cycle (building each cycle and its "
+               "records) and, for N = 20, the DP fill's memory traffic",
+    "scalar_transmission": "the compiled flight's per-slot link functions",
+    "fleet_planning": "the members' single-UAV plans (the paper's planner per UAV)",
+    "fleet_vectorized": "drawing the members' sensing uniforms",
+    "fleet_simpy_overhead": "SimPy's event machinery and the uplink's grant events",
+    "end_to_end": "planning the randomized policies' task orders that the sequential "
+                  "stopping rule asks for, on the workers",
+}
+
+
+def _with_limits(rec: dict[str, Any]) -> dict[str, Any]:
+    """``rec`` with ``limits`` and ``profile_command`` when its target is missed."""
+    if not rec["met"]:
+        rec["limits"] = LIMITS[rec["name"]]
+        rec["profile_command"] = f"aoi-des bench --only {rec['name']} --profile 30"
+    return rec
+
 
 def _check_names(only: Sequence[str] | None) -> list[str]:
     """The runners to run for ``only`` (a row measured with others brings them along)."""
@@ -113,7 +154,8 @@ def run_benchmarks(quick: bool = False, progress: Callable[[str], None] | None =
         ``ratio_max``, ``target``, ``direction`` (``">="`` or ``"<="``: how
         the ratio must compare with the target), ``unit``, ``met``, ``a``
         and ``b`` (each with ``label``, ``unit``, ``median``, ``min``,
-        ``max``) and measurement-specific fields.
+        ``max``) and measurement-specific fields; a missed row also has
+        ``limits`` (what limits it, :data:`LIMITS`) and ``profile_command``.
     """
     names = _check_names(only)
     s = QUICK if quick else FULL
@@ -133,7 +175,7 @@ def run_benchmarks(quick: bool = False, progress: Callable[[str], None] | None =
             wall = time.perf_counter() - t
             for rec in [got] if isinstance(got, dict) else got:
                 rec["wall_time_s"] = wall
-                out.append(rec)
+                out.append(_with_limits(rec))
                 say(f"{rec['name']}: ratio {rec['ratio']:.3g} (target {rec['direction']} "
                     f"{rec['target']:.3g}) {'met' if rec['met'] else 'MISSED'} [{wall:.1f} s]")
     machine["load_average_end"] = load_average()

@@ -2,17 +2,24 @@
 
 ::
 
-    aoi-des bench [--quick] [--json] [--out FILE] [--only NAME[,NAME...]]
+    aoi-des bench [--quick] [--json] [--out FILE] [--only NAME[,NAME...]] [--profile N]
 
 Prints a table (name, a, b, ratio, target, met) or, with ``--json``, the
 whole record; ``--out`` also writes the JSON to a file. Progress lines go to
-stderr.
+stderr. A missed row prints what limits it and the command that profiles
+it: ``--profile N`` runs the rows under :mod:`cProfile` and prints the ``N``
+functions with the most own time in this process (a campaign's workers run
+in processes of their own: the ``end_to_end`` and ``parallel_*`` rows'
+worker time is not in it).
 """
 
 from __future__ import annotations
 
 import argparse
+import cProfile
+import io
 import json
+import pstats
 import sys
 from pathlib import Path
 from typing import Any
@@ -151,6 +158,9 @@ def table(result: dict[str, Any]) -> str:
             out.append(_load_line(m))
         if m.get("notes"):
             out.append(f"  {m['notes']}")
+        if m.get("limits"):
+            out.append(f"  MISSED; what limits it: {m['limits']}; profile: "
+                       f"{m['profile_command']}")
     mc = result["machine"]
     out.append("")
     out.append(f"machine: {mc['cpu_model']}, {mc['cpu_count']} CPUs, {mc['platform']}, "
@@ -173,7 +183,18 @@ def cmd_bench(args: argparse.Namespace) -> int:
     def progress(line: str) -> None:
         print(f"bench: {line}", file=sys.stderr, flush=True)
 
-    res = run_benchmarks(quick=args.quick, progress=None if args.quiet else progress, only=only)
+    if args.profile is not None and args.profile < 1:
+        raise AoiDesError(f"--profile {args.profile}: the number of functions to print must "
+                          f"be at least 1")
+    prof = cProfile.Profile() if args.profile is not None else None
+    if prof is not None:
+        prof.enable()
+    try:
+        res = run_benchmarks(quick=args.quick, progress=None if args.quiet else progress,
+                             only=only)
+    finally:
+        if prof is not None:
+            prof.disable()
     text = json.dumps(jsonable(res), indent=2)
     if args.out:
         out = Path(args.out)
@@ -182,7 +203,17 @@ def cmd_bench(args: argparse.Namespace) -> int:
     print(text if args.json else table(res))
     if args.out and not args.json:
         print(f"wrote {args.out}")
+    if prof is not None:
+        print(profile_table(prof, args.profile), file=sys.stderr if args.json else sys.stdout)
     return 0
+
+
+def profile_table(prof: cProfile.Profile, n: int) -> str:
+    """The ``n`` functions of ``prof`` with the most own time, as :mod:`pstats` prints them."""
+    buf = io.StringIO()
+    buf.write(f"profile (this process; the {n} functions with the most own time):\n")
+    pstats.Stats(prof, stream=buf).strip_dirs().sort_stats("tottime").print_stats(n)
+    return buf.getvalue().rstrip()
 
 
 def register(sub: Any, add_common: Any) -> None:
@@ -199,4 +230,8 @@ def register(sub: Any, add_common: Any) -> None:
     p.add_argument("--only", default=None, metavar="NAMES",
                    help="comma list of measurements to run (default: all)")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p.add_argument("--profile", type=int, default=None, metavar="N",
+                   help="run under cProfile and print the N functions with the most own time "
+                        "(this process only: a campaign's workers are not in it); on stderr "
+                        "with --json")
     p.set_defaults(func=cmd_bench)

@@ -43,6 +43,7 @@ from aoi_des.bench import importance, machine, processes, randomized, timing
 from aoi_des.bench import suite as bench
 from aoi_des.bench.processes import child_command
 from aoi_des.bench.sizes import QUICK
+from aoi_des.cli import bench as bench_cli
 from aoi_des.cli.bench import table
 from aoi_des.cli.main import main
 from aoi_des.engines import des, pool
@@ -508,3 +509,49 @@ def test_memory_record_is_the_ratio_to_the_result_table(monkeypatch: pytest.Monk
         "cpu_model": "-", "cpu_count": 1, "platform": "-", "python": "-", "numpy": "-",
         "simpy": "-", "load_average": None, "load_average_end": None},
         "quick": True, "wall_time_s": 0.0})
+
+
+# --------------------------------------------------------------------------- #
+# What limits a missed row, and its profile
+# --------------------------------------------------------------------------- #
+def test_every_measurement_says_what_limits_it() -> None:
+    assert set(bench.LIMITS) == set(bench.MEASUREMENTS)
+    assert all(text.strip() for text in bench.LIMITS.values())
+
+
+def _fake_result(met: bool) -> dict[str, Any]:
+    a = timing.side("a", "s", [2.0])
+    rec = timing.record("closed_loop", "a / b", a, a, [2.0], 3.0 if met else 1.0, "<=", "x")
+    return {"measurements": [bench._with_limits(rec)],
+            "machine": {"cpu_model": "cpu", "cpu_count": 2, "platform": "p", "python": "3",
+                        "numpy": "2", "simpy": "4", "load_average": None,
+                        "load_average_end": None},
+            "quick": False, "sizes": {}, "wall_time_s": 1.0}
+
+
+def test_a_missed_row_prints_what_limits_it_and_its_profile_command() -> None:
+    missed = _fake_result(met=False)
+    rec = missed["measurements"][0]
+    assert rec["limits"] == bench.LIMITS["closed_loop"]
+    assert rec["profile_command"] == "aoi-des bench --only closed_loop --profile 30"
+    line = [x for x in table(missed).splitlines() if "MISSED" in x]
+    assert len(line) == 1 and bench.LIMITS["closed_loop"] in line[0] \
+        and rec["profile_command"] in line[0]
+    met = _fake_result(met=True)
+    assert "limits" not in met["measurements"][0] and "MISSED" not in table(met)
+
+
+def test_profile_option_prints_the_functions_with_the_most_own_time(
+        monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    def fake_run_benchmarks(**_: Any) -> dict[str, Any]:
+        sum(i * i for i in range(200_000))  # some own time for the profile to show
+        return _fake_result(met=False)
+    monkeypatch.setattr(bench_cli, "run_benchmarks", fake_run_benchmarks)
+    assert main(["bench", "--only", "closed_loop", "--quiet", "--profile", "5"]) == 0
+    out = capsys.readouterr().out
+    assert "MISSED; what limits it" in out
+    profile = out.split("profile (this process; the 5 functions with the most own time):")[1]
+    assert "fake_run_benchmarks" in profile or "<genexpr>" in profile
+    assert main(["bench", "--only", "closed_loop", "--profile", "0"]) == 2
+    err = capsys.readouterr().err
+    assert "--profile 0" in err and len(err.strip().splitlines()) == 1
