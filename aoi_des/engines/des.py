@@ -101,7 +101,6 @@ References
 
 from __future__ import annotations
 
-import math
 from collections.abc import Generator as PyGenerator
 from typing import TYPE_CHECKING, Any
 
@@ -109,6 +108,7 @@ import numpy as np
 import simpy
 from numpy.typing import NDArray
 
+from aoi_des.engines.epochs import Epochs, history_tree
 from aoi_des.engines.importance import PolicyTilt, Tilt, failure_probabilities
 from aoi_des.engines.links import (
     LINK_MODELS,
@@ -120,15 +120,8 @@ from aoi_des.engines.links import (
 )
 from aoi_des.engines.records import ReplicationResult, Trace, TraceEvent
 from aoi_des.engines.streams import UniformStream
-from aoi_des.errors import SimulationError, TrajectoryError, choice_error
-from aoi_des.planning.feedback import (
-    POSITION_TOLERANCE_M,
-    Knowledge,
-    OpenLoop,
-    Policy,
-    start_offset_m,
-    verdict,
-)
+from aoi_des.errors import SimulationError, choice_error
+from aoi_des.planning.feedback import OpenLoop, Policy
 from aoi_des.planning.schedule import check_plan
 
 if TYPE_CHECKING:
@@ -440,18 +433,6 @@ class Uav:
             self.log.append(TraceEvent(int(self.env.now), kind, c.task, self.first_index + i,
                                        value))
 
-    def _check_origin(self, c: Cycle, i: int, now: int, position_m: np.ndarray) -> None:
-        """Refuse a closed-loop cycle that does not start at ``now`` and ``position_m``."""
-        off = start_offset_m(c, position_m)
-        if c.start_slot == now and off <= POSITION_TOLERANCE_M:
-            return
-        where = ", ".join(f"{x:.3f}" for x in np.asarray(position_m, dtype=float))
-        raise TrajectoryError(
-            str(self.policy.name), self.replication, i,
-            f"the cycle of task {c.task} starts at slot {c.start_slot}, {off:.6g} m from the "
-            f"UAV, which is at slot {now} and ({where}) m: every cycle must start where and "
-            "when the previous one ended")
-
     def run(self) -> PyGenerator[simpy.events.Event, Any, None]:
         """Process: ask the policy for a cycle, execute it, until T or no cycle.
 
@@ -474,13 +455,15 @@ class Uav:
         sc = self.plan.scenario
         T = sc.horizon_slots
         t0 = sc.sensing.attempt_slots
-        delay, last_task, step, i = 0, -1, -1, 0
-        closed = bool(policy.closed_loop)
+        delay, i = 0, 0
         # An open-loop plan's decision is its next cycle whatever the state: the state, the
         # verdicts and the position, which nothing else reads, are not built for it.
         planned = policy.plan.cycles if type(policy) is OpenLoop else None
-        know = Knowledge(sc) if planned is None else None
-        position = np.asarray(sc.uav.start_m, dtype=float) if planned is None else None
+        # Any other policy decides at the epochs (a pure one's decisions of histories met
+        # before are read from its tree; a fleet's UAVs, whose deliveries depend on one
+        # another's uploads, go without).
+        epochs = None if planned is not None else Epochs(
+            policy, sc, self.replication, None if access is not None else history_tree(policy, sc))
         # The mean link's upload (MeanLink.upload) is its planned d - g slots: one timeout.
         mean = type(link) is MeanLink
         draw = rng.random
@@ -490,24 +473,13 @@ class Uav:
             if planned is not None:
                 if i >= len(planned):
                     return
-                c, step = planned[i], i
+                c = planned[i]
             else:
-                assert know is not None and position is not None
-                decision = policy.decide(know.state(now, i, position, last_task, step))
+                assert epochs is not None
+                decision = epochs.decide(now)  # checked: it starts where and when the UAV is
                 if decision is None:
                     return
-                c, step = decision
-            if closed and c.start_slot < T:
-                assert position is not None
-                # start_offset_m on floats (the same distance): its numpy
-                # reading costs more than the rest of the decision epoch.
-                try:
-                    here = c.start_slot == now and math.dist(
-                        c.positions_m[0].tolist(), position.tolist()) <= POSITION_TOLERANCE_M
-                except (AttributeError, IndexError, TypeError, ValueError):
-                    here = False  # not a (K, 3) array: the check below says why
-                if not here:
-                    self._check_origin(c, i, now, position)
+                c = decision[0]
             wait = c.start_slot + delay - now
             if wait > 0:
                 yield timeout(wait)
@@ -574,8 +546,8 @@ class Uav:
             if success:
                 mon.delivered += 1
                 mon.receive(c.task, g, d)
-            if know is not None:
-                know.deliver(verdict(i, c.task, g, d, bool(success)), c.success_probability)
+            if epochs is not None:
+                epochs.delivered(g, d, success)
             if log is not None:
                 self.uploading = None
                 self._note("deliver", c, i, success)
@@ -584,9 +556,7 @@ class Uav:
             if wait > 0:
                 yield timeout(wait)
                 now += wait
-            last_task, i = c.task, i + 1
-            if planned is None:
-                position = c.end_position_m
+            i += 1
 
 
 # --------------------------------------------------------------------------- #

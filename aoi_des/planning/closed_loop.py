@@ -107,7 +107,9 @@ References
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
+import pickle
 from collections.abc import Callable, Iterable
 from typing import Any
 
@@ -198,6 +200,12 @@ class _ClosedLoop:
         self._origins = tuple(tuple(float(x) for x in o) for o in designs.origins_m)
         self._designs_key = (self.scenario.digest(), designs.cycle_method, designs.exact)
         self._decisions_key: tuple[Any, ...] = (self.name, *self._designs_key)
+
+    @property
+    def history_key(self) -> tuple[Any, ...]:
+        """What the policy's decisions are a function of, besides the state: its name and
+        designs (equal keys, equal decisions; :mod:`aoi_des.engines.epochs`)."""
+        return self._decisions_key
 
     def decide(self, s: DecisionState) -> Decision | None:
         """The policy's decision (:meth:`_decide`), memoized per process at the class's origin.
@@ -293,6 +301,9 @@ class Retry(_ClosedLoop):
     def __init__(self, plan: Plan, designs: CycleDesigns) -> None:
         super().__init__(designs)
         self.plan = plan
+        # The plan it follows, by content: its cycles' pickle (equal bytes, equal cycles).
+        cycles = hashlib.sha256(pickle.dumps(plan.cycles, protocol=5)).hexdigest()
+        self._decisions_key = (*self._decisions_key, cycles)
 
     def decide(self, s: DecisionState) -> Decision | None:
         e: list[float] | None = None  # E[G], when a cycle is designed

@@ -283,15 +283,15 @@ class Knowledge:
         if verdict.success and verdict.generation_slot > self.generation[verdict.task]:
             self.generation[verdict.task] = verdict.generation_slot
 
-    def state(self, now: int, cycles_done: int, position_m: np.ndarray, last_task: int,
-              step: int) -> DecisionState:
-        """The :class:`DecisionState` at epoch ``now`` (the verdicts arrived by then applied)."""
+    def advance(self, now: int) -> list[Verdict]:
+        """Apply the verdicts arrived by epoch ``now``; return those arrived since the last epoch.
+
+        :meth:`state` without the state: the engine calls it alone at an
+        epoch whose state it does not need (:mod:`aoi_des.engines.epochs`).
+        """
         if not self.delay:
             arrived, self._arrived = self._arrived, []
-            # DecisionState(...) without the generated __new__'s call: one per decision epoch.
-            return _tuple_new(DecisionState, (now, cycles_done, position_m, last_task,
-                                              tuple(self.generation), (), tuple(arrived),
-                                              step))
+            return arrived
         arrived = []
         q, generation = self._queue, self.generation
         while q and q[0][0] <= now:
@@ -299,6 +299,15 @@ class Knowledge:
             arrived.append(v)
             if v.success and v.generation_slot > generation[v.task]:
                 generation[v.task] = v.generation_slot
+        return arrived
+
+    def state(self, now: int, cycles_done: int, position_m: np.ndarray, last_task: int,
+              step: int) -> DecisionState:
+        """The :class:`DecisionState` at epoch ``now`` (the verdicts arrived by then applied)."""
+        arrived = self.advance(now)
+        q = self._queue
         pending = tuple([Pending(v.task, v.generation_slot, P) for _, v, P in q]) if q else ()
+        # DecisionState(...) without the generated __new__'s call: one per decision epoch.
         return _tuple_new(DecisionState, (now, cycles_done, position_m, last_task,
-                                          tuple(generation), pending, tuple(arrived), step))
+                                          tuple(self.generation), pending, tuple(arrived),
+                                          step))
