@@ -10,7 +10,7 @@
     in the record). Each sample runs the next ``R`` replication indices
     (the same for every side), so that the process caches -- rolling-dp's
     memoized DP solutions, the policies' shifted cycles and decisions, the
-    end-of-horizon designs -- serve what they would serve in a long run
+    end-of-horizon designs, the decisions by history -- serve what they would serve in a long run
     (the histories that replications share) and no more; they are emptied
     before the measurement and after it.
     The record's ratio is the slowest policy's; ``policies`` holds every
@@ -48,9 +48,10 @@ TARGET = 2.0
 
 
 #: The closed-loop process caches (:mod:`aoi_des.caches`): rolling-dp's memo, the policies'
-#: shifted cycles and decisions, exact designs.
+#: shifted cycles and decisions, exact designs, the decisions by history.
 CLOSED_LOOP_CACHES = ("planning.closed_loop.rolling_dp", "planning.closed_loop.cycles",
-                      "planning.closed_loop.decisions", "planning.designs.exact")
+                      "planning.closed_loop.decisions", "planning.designs.exact",
+                      "engines.epochs.histories")
 
 
 def clear_process_caches() -> None:

@@ -462,8 +462,12 @@ class Uav:
         # Any other policy decides at the epochs (a pure one's decisions of histories met
         # before are read from its tree; a fleet's UAVs, whose deliveries depend on one
         # another's uploads, go without).
-        epochs = None if planned is not None else Epochs(
-            policy, sc, self.replication, None if access is not None else history_tree(policy, sc))
+        tree = None if planned is not None or access is not None else history_tree(policy, sc)
+        epochs = None if planned is not None else Epochs(policy, sc, self.replication, tree)
+        # On the tree: the nodes after the history so far by the outcome of its last cycle
+        # (the root's key is None), the last node walked and that outcome; off it: None.
+        after = None if tree is None else tree.top
+        node, outcome = None, None
         # The mean link's upload (MeanLink.upload) is its planned d - g slots: one timeout.
         mean = type(link) is MeanLink
         draw = rng.random
@@ -475,8 +479,12 @@ class Uav:
                     return
                 c = planned[i]
             else:
-                assert epochs is not None
-                decision = epochs.decide(now)  # checked: it starts where and when the UAV is
+                nxt = None if after is None else after.get(outcome)
+                if nxt is not None:  # a history met before: the decision kept for it
+                    node, decision, after = nxt, nxt.decision, nxt.children
+                else:  # checked: its cycle starts where and when the UAV is
+                    assert epochs is not None
+                    decision, after = epochs.decide(now, node, outcome), None
                 if decision is None:
                     return
                 c = decision[0]
@@ -546,7 +554,9 @@ class Uav:
             if success:
                 mon.delivered += 1
                 mon.receive(c.task, g, d)
-            if epochs is not None:
+            if after is not None:
+                outcome = (g, d, success)
+            elif epochs is not None:
                 epochs.delivered(g, d, success)
             if log is not None:
                 self.uploading = None

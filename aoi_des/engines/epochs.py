@@ -131,13 +131,19 @@ class HistoryTree:
         Most nodes kept.
     """
 
-    __slots__ = ("limit", "root", "scenario", "size")
+    __slots__ = ("limit", "scenario", "size", "top")
 
     def __init__(self, scenario: Scenario, limit: int = NODES_KEPT) -> None:
         self.scenario = scenario
         self.limit = int(limit)
-        self.root: Node | None = None
+        #: The root (epoch 0) under the key ``None``: the walk's first step is a child's.
+        self.top: dict[Any, Node] = {}
         self.size = 0
+
+    @property
+    def root(self) -> Node | None:
+        """The node of epoch 0 (None: no replication met it yet)."""
+        return self.top.get(None)
 
     def add(self, parent: Node | None, outcome: tuple[int, int, bool] | None,
             decision: Decision | None, now: int) -> Node | None:
@@ -145,10 +151,7 @@ class HistoryTree:
         if self.size >= self.limit:
             return None
         node = Node(decision, parent, now, outcome)
-        if parent is None:
-            self.root = node
-        else:
-            parent.children[outcome] = node  # type: ignore[index]
+        (self.top if parent is None else parent.children)[outcome] = node
         self.size += 1
         return node
 
@@ -175,6 +178,12 @@ def history_tree(policy: Any, scenario: Scenario) -> HistoryTree | None:
 class Epochs:
     """One replication's decision epochs under ``policy`` (module docstring).
 
+    The engine walks the tree itself while the replication's history is one
+    met before (a node's ``children`` by the outcome of its cycle, from the
+    tree's ``top``), and asks :meth:`decide` at the first epoch it is not:
+    from then on every epoch is decided here and every delivery reported
+    (:meth:`delivered`).
+
     Parameters
     ----------
     policy : Policy
@@ -183,8 +192,8 @@ class Epochs:
     replication : int or None
         Named when a cycle does not start where the UAV is.
     tree : HistoryTree, optional
-        The policy's decisions by history (:func:`history_tree`); None: every
-        epoch asks the policy.
+        The policy's decisions by history (:func:`history_tree`), to which the
+        replication adds those it meets first; None: every epoch asks the policy.
     """
 
     def __init__(self, policy: Policy, scenario: Scenario, replication: int | None,
@@ -192,56 +201,38 @@ class Epochs:
         self.policy = policy
         self.scenario = scenario
         self.replication = replication
-        self.closed = bool(policy.closed_loop)
-        self.horizon = int(scenario.horizon_slots)
         self.tree = tree
-        #: Off the tree, the knowledge of the verdicts (on it: None, made when leaving it).
+        #: The knowledge of the verdicts (None: on the tree, made when leaving it).
         self.know: Knowledge | None = None if tree is not None else Knowledge(scenario)
         #: The tree's node of the last epoch (None before the first, or off the tree).
         self.node: Node | None = None
         #: The outcome (g, d, success) of the last cycle delivered.
         self.outcome: tuple[int, int, bool] | None = None
-        # Off the tree: the next cycle's index, the last cycle and its step, where the UAV is.
+        # The next cycle's index, the last cycle and its step, where the UAV is.
         self.i = 0
         self.cycle: Cycle | None = None
         self.step = -1
-        self.position = np.asarray(scenario.uav.start_m, dtype=float)
+        self.position: np.ndarray | None = None
 
-    def decide(self, now: int) -> Decision | None:
-        """The policy's decision at epoch ``now`` (checked: "The UAV is where it is")."""
-        if self.know is None:  # on the tree: a history met before?
-            node = self.node
-            tree = self.tree
-            assert tree is not None
-            nxt = tree.root if node is None else node.children.get(self.outcome)  # type: ignore[arg-type]
-            if nxt is not None:
-                self.node = nxt
-                return nxt.decision
-            self._leave_tree()
-        return self._decide(now)
+    def decide(self, now: int, node: Node | None = None,
+               outcome: tuple[int, int, bool] | None = None) -> Decision | None:
+        """The policy's decision at epoch ``now``, checked ("The UAV is where it is").
 
-    def delivered(self, g: int, d: int, success: bool) -> None:
-        """The last decided cycle's update was generated at ``g`` and delivered at ``d``."""
-        self.outcome = (g, d, success)
-        know = self.know
-        if know is None:
-            return
-        c = self.cycle
-        assert c is not None
-        know.deliver(verdict(self.i, c.task, g, d, bool(success)), c.success_probability)
-        self.i += 1
-        self.position = c.end_position_m
-
-    def _decide(self, now: int) -> Decision | None:
-        """Ask the policy (off the tree), check its cycle, and add it to the tree if on it."""
+        On the tree, the first call names the last node walked (None: not
+        even the root) and the outcome of its cycle.
+        """
+        if self.know is None:
+            self._leave_tree(node, outcome)
         know = self.know
         assert know is not None
+        if self.position is None:
+            self.position = np.asarray(self.scenario.uav.start_m, dtype=float)
         last_task = -1 if self.cycle is None else self.cycle.task
         d = self.policy.decide(know.state(now, self.i, self.position, last_task, self.step))
         if d is not None:
             c, self.step = d
             self.cycle = c
-            if self.closed and c.start_slot < self.horizon:
+            if self.policy.closed_loop and c.start_slot < self.scenario.horizon_slots:
                 self._check(c, now)
         tree = self.tree
         if tree is not None:
@@ -250,17 +241,30 @@ class Epochs:
                 self.tree = None  # full: this replication goes on without it
         return d
 
-    def _leave_tree(self) -> None:
-        """The knowledge at the epoch after ``self.node``'s, from the path walked to it."""
+    def delivered(self, g: int, d: int, success: bool) -> None:
+        """The last decided cycle's update was generated at ``g`` and delivered at ``d``."""
+        c = self.cycle
+        assert c is not None and self.know is not None
+        self.know.deliver(verdict(self.i, c.task, g, d, bool(success)), c.success_probability)
+        self.outcome = (g, d, success)
+        self.i += 1
+        self.position = c.end_position_m
+
+    def _leave_tree(self, node: Node | None, outcome: tuple[int, int, bool] | None) -> None:
+        """The knowledge at the epoch after ``node``'s, from the path walked to it.
+
+        The verdicts of the path's cycles are delivered and read at the path's
+        epochs, in order (the last one's outcome is ``outcome``).
+        """
         know = Knowledge(self.scenario)
-        path = [] if self.node is None else self.node.path()
+        path = [] if node is None else node.path()
         for j, n in enumerate(path):
             know.advance(n.now)
             assert n.decision is not None
             c = n.decision.cycle
-            g, d, success = path[j + 1].outcome if j + 1 < len(path) else self.outcome  # type: ignore[misc]
+            g, d, success = path[j + 1].outcome if j + 1 < len(path) else outcome  # type: ignore[misc]
             know.deliver(verdict(j, c.task, g, d, bool(success)), c.success_probability)
-        self.know = know
+        self.know, self.node, self.outcome = know, node, outcome
         if path:
             last = path[-1].decision
             assert last is not None
