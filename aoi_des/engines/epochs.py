@@ -103,7 +103,7 @@ class Node:
     def __init__(self, decision: Decision | None, parent: Node | None, now: int,
                  outcome: tuple[int, int, bool] | None) -> None:
         self.decision = decision
-        self.children: dict[tuple[int, int, bool], Node] = {}
+        self.children: dict[tuple[int, int, bool] | None, Node] = {}
         self.parent = parent
         self.now = now
         self.outcome = outcome
@@ -137,7 +137,7 @@ class HistoryTree:
         self.scenario = scenario
         self.limit = int(limit)
         #: The root (epoch 0) under the key ``None``: the walk's first step is a child's.
-        self.top: dict[Any, Node] = {}
+        self.top: dict[tuple[int, int, bool] | None, Node] = {}
         self.size = 0
 
     @property
@@ -274,6 +274,7 @@ class Epochs:
     def _check(self, c: Cycle, now: int) -> None:
         """Refuse a closed-loop cycle that does not start at ``now`` and where the UAV is."""
         position = self.position
+        assert position is not None
         # start_offset_m on floats (the same distance): its numpy reading costs more.
         try:
             if c.start_slot == now and math.dist(
