@@ -463,7 +463,7 @@ class Uav:
         # before are read from its tree; a fleet's UAVs, whose deliveries depend on one
         # another's uploads, go without).
         tree = None if planned is not None or access is not None else history_tree(policy, sc)
-        epochs = None if planned is not None else Epochs(policy, sc, self.replication, tree)
+        epochs: Epochs | None = None  # made at the first epoch that asks the policy
         # On the tree: the nodes after the history so far by the outcome of its last cycle
         # (the root's key is None), the last node walked and that outcome; off it: None.
         after = None if tree is None else tree.top
@@ -483,7 +483,8 @@ class Uav:
                 if nxt is not None:  # a history met before: the decision kept for it
                     node, decision, after = nxt, nxt.decision, nxt.children
                 else:  # checked: its cycle starts where and when the UAV is
-                    assert epochs is not None
+                    if epochs is None:
+                        epochs = Epochs(policy, sc, self.replication, tree)
                     decision, after = epochs.decide(now, node, outcome), None
                 if decision is None:
                     return
