@@ -20,10 +20,12 @@ probability and its timing) depends on the replication's earlier outcomes,
 so the replications of a block no longer share a timeline. A bit-identical
 vectorization would have to branch per replication at every epoch -- the
 event loop again, in numpy -- and would buy little: a closed-loop
-replication costs some microseconds per cycle in policy decisions and
-their bookkeeping besides SimPy's events, and rolling-dp a DP solve for
-every history no replication met before (``aoi-des bench``, row
-``closed_loop``).
+replication whose history was met before costs about what a plan's does
+in SimPy (its decisions are read from the policy's tree of histories,
+:mod:`aoi_des.engines.epochs`), one that meets a new history some
+microseconds per cycle in decisions and their bookkeeping, and rolling-dp
+a DP solve for every state no replication met before (``aoi-des bench``,
+row ``closed_loop``).
 
 Importance sampling (under the mean link) tilts every cycle the policy
 executes by one factor, that of the cycles of its all-success run

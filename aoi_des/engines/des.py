@@ -51,7 +51,10 @@ engine checks both on every cycle (slot exact, position within
 :class:`~aoi_des.errors.TrajectoryError` naming the policy, the
 replication and the cycle otherwise. The BS's verdict on each delivered
 update reaches the UAV ``bs.feedback_delay_slots`` after the delivery
-(:class:`~aoi_des.planning.feedback.Knowledge`).
+(:class:`~aoi_des.planning.feedback.Knowledge`). The epochs' states, the
+policy's decisions and that check are :mod:`aoi_des.engines.epochs`'s, and
+so is the tree of a pure policy's decisions by history, which the UAV walks
+while its history is one met before.
 
 Random numbers
 --------------

@@ -67,12 +67,14 @@ if TYPE_CHECKING:
 
 __all__ = ["NODES_KEPT", "Epochs", "HistoryTree", "Node", "history_tree"]
 
-#: Nodes (decisions) one tree keeps: about 0.5 kB each, besides the cycles they hold,
-#: which the policies' caches of cycles mostly hold too.
-NODES_KEPT = 20_000
+#: Nodes (decisions) one tree keeps: about 0.4 kB each, besides the cycles they hold (a
+#: shifted paper-scenario cycle adds about 5 kB, and the policies' caches of cycles hold
+#: most of them too). On the paper scenario at p_th = 0.9 a tree holds about 600 nodes
+#: after 1000 replications and 1200 after 6000: this is tens of thousands of replications.
+NODES_KEPT = 8192
 
-#: Trees one process keeps (one per policy and engine scenario).
-TREES_KEPT = 32
+#: Trees one process keeps (one per pure policy).
+TREES_KEPT = 8
 
 _TREES: LruCache[HistoryTree] = LruCache(
     "engines.epochs.histories", TREES_KEPT,
@@ -167,7 +169,7 @@ def history_tree(policy: Any, scenario: Scenario) -> HistoryTree | None:
         return None
     tree = _TREES.get(key)
     if tree is None:
-        return _TREES.put(key, HistoryTree(scenario))
+        return _TREES.put(key, HistoryTree(scenario, NODES_KEPT))
     if tree.scenario is not scenario:
         if tree.scenario != scenario:
             return None

@@ -33,7 +33,11 @@ BS's: ``now - known_generation[n]`` is the age ``A_n(now)`` at the BS.
 A policy is an object with ``name``, ``closed_loop`` and
 ``decide(state) -> Decision | None`` (None: no further cycle; the UAV stays
 idle to the end of the horizon). A decision is a
-:class:`~aoi_des.planning.schedule.Cycle` and its ``step``. The engine
+:class:`~aoi_des.planning.schedule.Cycle` and its ``step``. A policy whose
+decisions are a pure function of the state may say so with a hashable
+``history_key`` (equal keys, equal decisions): the engine then keeps its
+decisions by the history of outcomes that led to them and asks it only at
+a history no replication met before (:mod:`aoi_des.engines.epochs`). The engine
 starts the cycle at ``max(now, cycle.start_slot + delay)``, ``delay`` being
 how late the previous cycle started against its own ``start_slot``: an
 open-loop plan keeps its timing and its planned idle times, exactly as the
