@@ -22,8 +22,8 @@ is fixed by the update's success and its delivery instant ``d`` (the one
 outcome a stochastic link varies). By induction the decision at epoch ``k``
 is a function of the outcomes ``(g, d, success)`` of cycles ``0..k-1``: the
 process keeps the decisions of the histories it met in a tree
-(:class:`HistoryTree`, one per policy and engine scenario; the cache
-``engines.epochs.histories``), whose node for a history holds its decision
+(:class:`HistoryTree`, one per policy, for the engine scenario it first
+runs on; the cache ``engines.epochs.histories``), whose node for a history holds its decision
 and whose edges are the next cycle's outcomes. A replication walks the
 tree from its root while its history is one met before, and neither builds
 a state nor asks the policy: its decisions, its cycles and its numbers are
@@ -37,10 +37,9 @@ would fail. A full tree (:data:`NODES_KEPT`) keeps what it holds and grows
 no more: the first replications of a run meet the most frequent histories
 (the all-success run and its single failures), which are those kept.
 
-The trees change no result: without them (a policy without
-``history_key``, a fleet's UAVs, whose deliveries depend on one another's
-uploads) every epoch asks the policy, as the trees' walks would have been
-answered.
+The trees change no result: without one (a policy without
+``history_key``, a fleet's UAVs, another engine scenario) every epoch asks
+the policy, which answers what the tree would have.
 """
 
 from __future__ import annotations
