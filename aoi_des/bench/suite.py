@@ -93,9 +93,9 @@ LIMITS: dict[str, str] = {
     "importance_sampling": "the tilted streams' extra uniforms and the log weights",
     "randomized_policy": "planning the task orders (one per replications_per_order "
                          "replications)",
-    "closed_loop": "the closed-loop engine path (the state made at each decision epoch, "
-                   "each delivery recorded) and rolling-dp's DP re-solves for histories "
-                   "no earlier replication met",
+    "closed_loop": "rolling-dp's DP re-solves for the histories no earlier replication met "
+                   "(about 0.4 ms each, 0.75-0.8x of an open-loop replication in all; a "
+                   "replication whose every history was met before costs 1.0-1.1x)",
     "parallel_speedup": "the machine's own scaling of two busy processes "
                         "(parallel_ceiling) and the driver's chunks",
     "parallel_ceiling": "the virtual machine's second core under load",
