@@ -62,7 +62,8 @@ __all__ = ["PER_ORDER", "POLICY", "POOL_CACHES", "TARGET", "clear_process_caches
            "randomized_policy"]
 
 #: The pool's caches in the registry (:mod:`aoi_des.caches`).
-POOL_CACHES = ("engines.pool.plans", "engines.pool.order_caches")
+POOL_CACHES = ("engines.pool.plans", "engines.pool.order_caches",
+               "engines.pool.transmission_caches")
 
 #: The randomized policy measured (a uniformly random task each cycle).
 POLICY = "random"
@@ -116,13 +117,14 @@ def _pool_timer(R: int, runs: list[dict[str, Any]]) -> Callable[[], float]:
         wall = time.perf_counter() - t
         plans = [v[0] for v in caches.cache(POOL_CACHES[0]).values() if v[0] is not None]
         order_caches = caches.cache(POOL_CACHES[1]).values()
+        flights = caches.cache(POOL_CACHES[2]).values()
         runs.append({"wall_s": wall,
                      "plan_times_s": [float(p.planning_time_s) for p in plans],
                      "cycles_per_order": [len(p.cycles) for p in plans],
                      "hits": sum(c.hits for c in order_caches),
                      "misses": sum(c.misses for c in order_caches),
-                     "flight_hits": sum(c.transmission.hits for c in order_caches),
-                     "flight_misses": sum(c.transmission.misses for c in order_caches),
+                     "flight_hits": sum(f.hits for f in flights),
+                     "flight_misses": sum(f.misses for f in flights),
                      "interval": _interval(res.summary)})
         clear_process_caches()
         return wall / R

@@ -50,6 +50,7 @@ from aoi_des.planning.expected import expected_total_aoi, plan_summary
 from aoi_des.planning.policies import plan as make_plan
 from aoi_des.planning.randomized import RANDOMIZED, OrderCache
 from aoi_des.planning.schedule import Plan
+from aoi_des.planning.transmission_cache import TransmissionCache, sharing_key
 
 __all__ = ["DEFAULT_PER_ORDER", "OrderPool"]
 
@@ -57,14 +58,21 @@ __all__ = ["DEFAULT_PER_ORDER", "OrderPool"]
 DEFAULT_PER_ORDER = 50
 #: Planned orders one process keeps (a paper-scenario plan holds about 1 MB).
 PLANS_KEPT = 64
-#: Order caches one process keeps (one per scenario and planner setting).
-CACHES_KEPT = 4
+#: Order caches one process keeps (one per scenario and planner setting): the horizons
+#: of a campaign along T (six in Fig. 1) each have one, and a worker runs their chunks
+#: in turn, so fewer than the horizons would evict each one before its next chunk.
+CACHES_KEPT = 8
+#: Transmission caches one process keeps (one per scenario up to its horizon).
+FLIGHT_CACHES_KEPT = 2
 
 _PLANS: LruCache[tuple[Plan | None, PlanWork, OrderInfo]] = LruCache(
     "engines.pool.plans", PLANS_KEPT, "planned orders of randomized policies (plan, payload, "
     "figures)")
 _CACHES: LruCache[OrderCache] = LruCache(
     "engines.pool.order_caches", CACHES_KEPT, "cycles of common order prefixes, per scenario")
+_FLIGHTS: LruCache[TransmissionCache] = LruCache(
+    "engines.pool.transmission_caches", FLIGHT_CACHES_KEPT, "transmission flights and "
+    "one-cycle designs of the order caches, shared by the horizons of one scenario")
 
 
 @dataclass(frozen=True)
@@ -222,8 +230,21 @@ class OrderPool(Work):
 
 
 def _order_cache(pool: OrderPool) -> OrderCache:
+    """The process's order cache of the pool's scenario and cycle method.
+
+    The order caches of scenarios that differ only in their horizon share one
+    :class:`~aoi_des.planning.transmission_cache.TransmissionCache` (as the
+    points of a campaign along T are planned), armed with the envelope's best
+    SNR as :func:`~aoi_des.planning.policies.plan_many` arms it: the flights
+    of one horizon serve the others, and hopeless flights stop early.
+    """
     key = (pool.scenario, pool.cycle_method or pool.scenario.planner.cycle_method)
-    return _CACHES.get_or_make(key, OrderCache)
+    oc = _CACHES.get(key)
+    if oc is None:
+        flights = _FLIGHTS.get_or_make(sharing_key(pool.scenario), TransmissionCache)
+        flights.best_snr(pool.scenario)
+        oc = _CACHES.put(key, OrderCache(transmission=flights))
+    return oc
 
 
 def _planned(pool: OrderPool, k: int, given: Plan | None = None

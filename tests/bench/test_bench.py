@@ -220,7 +220,7 @@ def test_clear_process_caches_makes_the_pool_plan_again() -> None:
     sc = scenario_with_horizon(3000)
     p = pool.OrderPool(sc, "random", 0, 10)
     first = p.plan(0)
-    plans, order_caches = (caches.cache(n) for n in randomized.POOL_CACHES)
+    plans, order_caches = (caches.cache(n) for n in randomized.POOL_CACHES[:2])
     assert len(plans) and len(order_caches)
     oc = order_caches.values()[0]
     assert p.plan(0) is first and oc.misses > 0
