@@ -31,10 +31,14 @@ METHODS = ("exact", "approx")
 
 def _updates(plan: Plan) -> dict[str, np.ndarray]:
     """Per-cycle task, generation, delivery and probability (empty arrays for no cycle)."""
-    if not plan.cycles:
-        return {"task": np.zeros(0, dtype=np.int64), "generation_slot": np.zeros(0, dtype=np.int64),
-                "delivery_slot": np.zeros(0, dtype=np.int64), "success_probability": np.zeros(0)}
-    return plan.arrays()
+    # The four columns of Plan.arrays() this module reads, without the others: the
+    # orders of a randomized policy take both expectations of every order planned.
+    cycles = plan.cycles
+    return {"task": np.asarray([c.task for c in cycles], dtype=np.int64),
+            "generation_slot": np.asarray([c.generation_slot for c in cycles], dtype=np.int64),
+            "delivery_slot": np.asarray([c.delivery_slot for c in cycles], dtype=np.int64),
+            "success_probability": np.asarray([c.success_probability for c in cycles],
+                                              dtype=float)}
 
 
 @overload
