@@ -15,11 +15,13 @@ Dask backend is opened.
 from __future__ import annotations
 
 import contextlib
+import functools
 import logging
 import platform
 import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import Future
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -131,26 +133,50 @@ class Backend:
     client: Any = None
     watch: Any = field(default=None, repr=False)
     _parallel: Any = field(default=None, repr=False)
+    _loky: Any = field(default=None, repr=False)
 
     @property
     def parallel(self) -> bool:
         """Whether tasks leave the process."""
         return self.name != "serial"
 
+    @property
+    def submits(self) -> bool:
+        """Whether :meth:`submit` serves: tasks can be added while others run (loky)."""
+        return self.name == "loky"
+
+    def submit(self, func: Callable[..., Any], task: tuple[Any, ...]) -> Future[Any]:
+        """``func(*task)`` on a worker of the pool :meth:`map` uses: its future.
+
+        Lets a caller add tasks as results come in (the replication driver
+        hands a parameter point its next checkpoint's chunks as soon as the
+        point is judged) instead of waiting for a whole map. Loky only
+        (:attr:`submits`).
+        """
+        if not self.submits:
+            raise SimulationError("backend", self.name, "takes tasks by map only")
+        self._open()
+        return self._loky.submit(functools.partial(_guarded, func, *task))
+
+    def _open(self) -> None:
+        if self._parallel is not None:
+            return
+        # One pool for the whole run: workers stay up between rounds.
+        n = -1 if self.name == "dask" else self.workers
+        # A loky worker watches its parent from its start, before its
+        # first task is unpickled (which imports numpy, numba and the
+        # planner: seconds on a loaded machine).
+        backend = None if self.name == "dask" else LokyBackend(initializer=_loky_worker_start)
+        self._parallel = joblib.Parallel(n_jobs=n, backend=backend,
+                                         return_as="generator_unordered")
+        self._parallel.__enter__()
+        self._loky = backend
+
     def map(self, func: Callable[..., Any], tasks: Sequence[tuple[Any, ...]]) -> Iterator[Any]:
         """``func(*task)`` for every task, results in completion order."""
         if not self.parallel or len(tasks) <= 1:
             return (func(*t) for t in tasks)
-        if self._parallel is None:
-            # One pool for the whole run: workers stay up between rounds.
-            n = -1 if self.name == "dask" else self.workers
-            # A loky worker watches its parent from its start, before its
-            # first task is unpickled (which imports numpy, numba and the
-            # planner: seconds on a loaded machine).
-            backend = None if self.name == "dask" else LokyBackend(initializer=_loky_worker_start)
-            self._parallel = joblib.Parallel(n_jobs=n, backend=backend,
-                                             return_as="generator_unordered")
-            self._parallel.__enter__()
+        self._open()
         if self.name == "loky":
             return iter(self._parallel(joblib.delayed(_guarded)(func, *t) for t in tasks))
         expected = code_versions()
@@ -164,6 +190,7 @@ class Backend:
         if self._parallel is not None:
             self._parallel.__exit__(None, None, None)
             self._parallel = None
+            self._loky = None
 
 
 def clip(text: object, n: int) -> str:

@@ -43,6 +43,7 @@ import sys
 import time
 import traceback
 from collections.abc import Callable, Hashable, Iterable, Mapping, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -442,6 +443,9 @@ class _Driver:
         tasks, seconds = self._tasks(work)
         serial = self.backend.name == "loky" and self.chunk_size is None \
             and seconds < SERIAL_BELOW_S
+        if not serial and self.backend.submits:
+            self._stream(tasks)
+            return
         jobs = {j.key: j for j, _, _ in tasks}
         calls = [(j.key, j.work, self.seed, a, b, self.trace, j.tilt) for j, a, b in tasks]
         results = (_chunk_task(*c) for c in calls) if serial else \
@@ -456,7 +460,50 @@ class _Driver:
             del res
         self._judge()
 
-    def _judge(self) -> None:
+    def _stream(self, tasks: list[tuple[Job, int, int]]) -> None:
+        """Run chunks as a stream: a group judged as soon as its checkpoint is complete.
+
+        The round's chunks are submitted at once; whenever a group's
+        checkpoint is complete it is judged, and a group that goes on gets
+        the chunks of its next checkpoint at once, behind those already
+        waiting, so the workers do not idle while the last chunks of the
+        other groups run. What is judged is the same (the prefix at each
+        checkpoint), only the order of the chunks changes.
+        """
+        pending: dict[Future[Any], Job] = {}
+
+        def submit(chunks: list[tuple[Job, int, int]]) -> None:
+            for j, a, b in chunks:
+                fut = self.backend.submit(_chunk_task, (j.key, j.work, self.seed, a, b,
+                                                        self.trace, j.tilt))
+                pending[fut] = j
+
+        try:
+            submit(tasks)
+            while pending:
+                done, _ = wait(list(pending), return_when=FIRST_COMPLETED)
+                for fut in done:
+                    job = pending.pop(fut)
+                    _, a, b, res, elapsed, err = fut.result()
+                    if not job.failed:
+                        self._accept(job, a, b, res, elapsed, err)
+                    del res  # as in round(): the sink has copied what it keeps
+                submit(self._tasks(self._judge())[0])
+        finally:
+            for fut in pending:
+                fut.cancel()
+        # A round with nothing to run (its pilots completed every checkpoint),
+        # or groups whose jobs still need a pilot: judged, the rest next round.
+        self._judge()
+
+    def _judge(self) -> list[tuple[Job, int]]:
+        """Judge every group whose checkpoint is complete; the work of those that go on.
+
+        Returns the ``(job, next checkpoint)`` of the groups given a next
+        checkpoint whose jobs all have a time estimate (their chunks can be
+        cut at once).
+        """
+        going_on: list[tuple[Job, int]] = []
         for g in list(self.groups):
             grp = self.groups[g]
             grp.jobs = [j for j in grp.jobs if not j.failed]
@@ -472,10 +519,13 @@ class _Driver:
             else:
                 grp.target = nxt
                 self.sink.reserve(grp.jobs, nxt)
+                if all(j.seconds_per_replication is not None for j in grp.jobs):
+                    going_on += [(j, nxt) for j in grp.jobs]
         if self.progress is not None:
             self.progress.set_total(self.record.replications_run + sum(
                 _count(self._missing(j, g.target)) for g in self.groups.values()
                 for j in g.jobs))
+        return going_on
 
 
 def run_replications(
