@@ -23,6 +23,7 @@ from aoi_des.cli import main as cli
 from aoi_des.errors import AoiDesError, CampaignError, UnknownKeyError
 from aoi_des.experiments.run import runner
 from aoi_des.experiments.run.runner import run_campaign
+from aoi_des.experiments.stats.estimators import sampling_target
 from aoi_des.experiments.study.campaign import bundled_campaigns, campaign_from_dict, load_campaign
 from aoi_des.experiments.study.grid import expand_values
 from aoi_des.experiments.tables.reports import campaign_status, campaign_summary, replications_frame
@@ -330,11 +331,16 @@ def test_points_that_differ_only_in_the_horizon_are_planned_together() -> None:
     along_t = {i: ["dp"] for i in (0, 1, 2)}
     assert len(runner._planning_groups(along_t, scs, workers=2)) == 3
     # A grouped point's plans are those of the point planned alone.
-    (_, alone), = runner._plan_points([(1, scs[1], ["dp", "random"])], c.options, 2)
+    first = c.rule.first_checkpoint()
+    (_, alone), = runner._plan_points([(1, scs[1], ["dp", "random"])], c.options, 2, first)
     grouped = dict(runner._plan_points([(i, scs[i], ["dp", "random"]) for i in (0, 1, 2)],
-                                       c.options, 2))
-    for (_, _, s1, e1, b1), (_, _, s2, e2, b2) in zip(alone, grouped[1], strict=True):
+                                       c.options, 2, first))
+    for (_, w1, s1, e1, b1, k1), (_, _, s2, e2, b2, k2) in zip(alone, grouped[1], strict=True):
         assert e1 is None and e2 is None
+        # The sampling basis made with the plan is the one the parent would make.
+        assert k1 is not None and k2 is not None and w1 is not None
+        assert k1.expected_events == k2.expected_events == w1.basis(
+            sampling_target(c.options.tilt), first).expected_events
         assert s1["expected_exact"] == s2["expected_exact"] and s1["sequence"] == s2["sequence"]
         assert b1 == b2 and len(b1) >= 1  # the same payloads, encoded on the worker
 

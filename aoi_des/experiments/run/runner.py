@@ -33,7 +33,7 @@ from typing import Any
 
 from aoi_des.config.scenario import Scenario
 from aoi_des.engines.kinds import KINDS
-from aoi_des.engines.work import Work
+from aoi_des.engines.work import SamplingBasis, Work
 from aoi_des.errors import CampaignError, SimulationError, StoreError, check_path
 from aoi_des.experiments.provenance import now
 from aoi_des.experiments.run.backends import Backend, open_backend, resolve_jobs
@@ -47,7 +47,7 @@ from aoi_des.experiments.run.driver import (
 from aoi_des.experiments.run.sinks import StoreSink
 from aoi_des.experiments.run.works import planned_or_error, planning
 from aoi_des.experiments.stats.accumulators import job_summary
-from aoi_des.experiments.stats.estimators import Sampling, sampling_for
+from aoi_des.experiments.stats.estimators import Sampling, sampling_for, sampling_target
 from aoi_des.experiments.store.file import check_file
 from aoi_des.experiments.store.store import CampaignStore, open_for_run, unreadable
 from aoi_des.experiments.study.campaign import Campaign, Growth, load_campaign
@@ -61,34 +61,41 @@ __all__ = ["RunRecord", "run_campaign"]
 # ---------------------------------------------------------------------------
 # planning (a worker task: module level, pickled by reference)
 # ---------------------------------------------------------------------------
-PointPlans = list[tuple[str, Work | None, dict[str, Any] | None, str | None, dict[int, bytes]]]
+PointPlans = list[tuple[str, Work | None, dict[str, Any] | None, str | None, dict[int, bytes],
+                        SamplingBasis | None]]
 """Per policy of a point: (policy, work, its description for the store, error, the payloads
-encoded for the store), made on the worker."""
+encoded for the store, its sampling basis), made on the worker."""
 
 
 def _plan_points(group: Sequence[tuple[int, Scenario, Sequence[str]]], options: RunOptions,
-                 n_orders: int) -> list[tuple[int, PointPlans]]:
+                 n_orders: int, first_checkpoint: int) -> list[tuple[int, PointPlans]]:
     """Plan every policy of some points on a worker: what their chunks will run.
 
     The points of a group differ at most in their horizon (:func:`_planning_groups`),
     so they share one :class:`~aoi_des.planning.transmission_cache.TransmissionCache`:
     the flights, flight times and sensing geometry of one horizon serve the
     others (the plans are those of a fresh cache per point). A randomized
-    policy's first ``n_orders`` orders are planned with its point.
+    policy's first ``n_orders`` orders are planned with its point. Each work's
+    :meth:`~aoi_des.engines.work.Work.basis` for the estimator's choice (its
+    all-success run and tilt, at ``first_checkpoint``) is computed here too,
+    where the engine's kernels are loaded already, rather than by the parent
+    between the planning and the first chunks.
     """
     cache = TransmissionCache()
+    target = sampling_target(options.tilt)
     out = []
     for point, scenario, policies in group:
         plans: PointPlans = []
         for policy, got in planned_or_error(scenario, policies, options, orders_ahead=n_orders,
                                             cache=cache).items():
             if isinstance(got, BaseException):  # one bad policy never stops the others
-                plans.append((policy, None, None, error_text(got), {}))
+                plans.append((policy, None, None, error_text(got), {}, None))
                 continue
             try:
-                plans.append((policy, got, got.describe(), None, got.encode()))
+                plans.append((policy, got, got.describe(), None, got.encode(),
+                               got.basis(target, first_checkpoint)))
             except Exception as e:
-                plans.append((policy, None, None, error_text(e), {}))
+                plans.append((policy, None, None, error_text(e), {}, None))
         out.append((point, plans))
     return out
 
@@ -377,16 +384,18 @@ Key = tuple[int, str]
 
 def _plan_all(campaign: Campaign, store: CampaignStore, be: Backend, keys: list[Key],
               scenarios: dict[int, Scenario], show: bool
-              ) -> tuple[dict[Key, Work], dict[Key, dict[str, Any]]]:
+              ) -> tuple[dict[Key, Work], dict[Key, dict[str, Any]], dict[Key, SamplingBasis]]:
     """The works of every pending (point, policy): read from the store when a
     previous run planned them, else planned on the backend (one task per group
     of points) and stored. Failures are recorded.
 
-    Returns the works and their stored descriptions.
+    Returns the works, their stored descriptions and the sampling bases of
+    those planned here.
     """
     rows = {(p.point, p.policy): p for p in store.plans()}
     works: dict[Key, Work] = {}
     summaries: dict[Key, dict[str, Any]] = {}
+    bases: dict[Key, SamplingBasis] = {}
     for key in keys:
         row = rows[key]
         if row.status != "planned" or row.plan is None:
@@ -402,13 +411,17 @@ def _plan_all(campaign: Campaign, store: CampaignStore, be: Backend, keys: list[
     bar = ProgressBar(show, "planning", len(todo), unit="point")
     n_orders = _orders_to_plan(campaign)
     try:
-        tasks = [(group, campaign.options, n_orders)
-                 for group in _planning_groups(todo, scenarios, be.workers)]
+        groups = _planning_groups(todo, scenarios, be.workers)
+        # The costliest first (planning grows with the horizon and the policies), so
+        # that the tasks that end the planning are short ones and no worker waits long.
+        groups.sort(key=lambda g: -sum(sc.horizon_slots * len(pols) for _, sc, pols in g))
+        tasks = [(group, campaign.options, n_orders, campaign.rule.first_checkpoint())
+                 for group in groups]
         for group in be.map(_plan_points, tasks):
             with store.batch():  # one transaction per task: a "planned" row has its payloads
                 for point, results in group:
                     bar.update(1)
-                    for policy, work, summary, err, blobs in results:
+                    for policy, work, summary, err, blobs, basis in results:
                         if err is not None or work is None or summary is None:
                             store.set_plan(point, policy, "failed",
                                            error=f"planning failed: {err}")
@@ -421,15 +434,19 @@ def _plan_all(campaign: Campaign, store: CampaignStore, be: Backend, keys: list[
                                        plan=summary)
                         works[(point, policy)] = work
                         summaries[(point, policy)] = summary
+                        if basis is not None:
+                            bases[(point, policy)] = basis
     finally:
         bar.close()
-    return works, summaries
+    return works, summaries, bases
 
 
 def _jobs(campaign: Campaign, store: CampaignStore, works: dict[Key, Work],
-          summaries: dict[Key, dict[str, Any]]) -> tuple[list[Job], dict[Key, Any]]:
+          summaries: dict[Key, dict[str, Any]], bases: Mapping[Key, SamplingBasis]
+          ) -> tuple[list[Job], dict[Key, Any]]:
     """The driver's jobs, with each point's sampling (estimator, tilt) chosen and stored,
-    and each job's per-task all-success totals (for its accumulators)."""
+    and each job's per-task all-success totals (for its accumulators); ``bases``: the
+    sampling bases computed with the plans."""
     by_point: dict[int, dict[str, Work]] = {}
     for (point, policy), w in sorted(works.items()):
         by_point.setdefault(point, {})[policy] = w
@@ -442,7 +459,8 @@ def _jobs(campaign: Campaign, store: CampaignStore, works: dict[Key, Work],
         for point, ws in by_point.items():
             sampling: dict[str, Sampling] = sampling_for(
                 ws, drawn.get(point, options.estimator), rule.first_checkpoint(),
-                rule.confidence, options.tilt)
+                rule.confidence, options.tilt,
+                {p: bases[(point, p)] for p in ws if (point, p) in bases})
             for policy, s in sampling.items():
                 store.set_plan(point, policy, "planned",
                                plan={**summaries[(point, policy)], "sampling": s.record()})
@@ -567,9 +585,9 @@ def _execute(campaign: Campaign, store: CampaignStore, be: Backend, rec: RunReco
     if not keys:
         return
     t0 = time.perf_counter()
-    works, summaries = _plan_all(campaign, store, be, keys, scenarios, show)
+    works, summaries, bases = _plan_all(campaign, store, be, keys, scenarios, show)
     rec.planning_time_s = time.perf_counter() - t0
-    jobs, task_baselines = _jobs(campaign, store, works, summaries)
+    jobs, task_baselines = _jobs(campaign, store, works, summaries, bases)
     members = _replay_for_pairs(campaign, store, be, jobs, scenarios) \
         if campaign.keep == "summary" else {}
     sink = StoreSink(store, campaign.keep, campaign.policies, task_baselines, members)

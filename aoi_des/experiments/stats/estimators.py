@@ -163,13 +163,13 @@ from numpy.typing import NDArray
 
 from aoi_des.engines.importance import DEFAULT_TARGET, PolicyTilt, Tilt
 from aoi_des.engines.records import OrderInfo
-from aoi_des.engines.work import Work
+from aoi_des.engines.work import SamplingBasis, Work
 from aoi_des.errors import SimulationError, choice_error
 from aoi_des.experiments.stats.intervals import Estimate, cluster_estimate, estimate
 
 __all__ = ["AUTO_EVENTS", "ESTIMATORS", "FAILURE_MASS", "MIN_CYCLE_FAILURES", "MIN_EVENTS",
            "MIN_ORDERS", "Draws", "SampleEstimator", "Sampling", "choose", "flag", "pool_draws",
-           "rarest_failure", "sampling_for", "score"]
+           "rarest_failure", "sampling_for", "sampling_target", "score"]
 
 K = TypeVar("K", bound=Hashable)
 
@@ -497,9 +497,14 @@ def _naive_flagged(b: Any, n: int) -> bool:
     return rarest is not None and n * rarest < MIN_CYCLE_FAILURES
 
 
+def sampling_target(tilt_target: float | None) -> float:
+    """The tilt target :func:`sampling_for` hands :meth:`~aoi_des.engines.work.Work.basis`."""
+    return DEFAULT_TARGET if tilt_target is None else tilt_target
+
+
 def sampling_for(works: Mapping[K, Work], estimator: str, first_checkpoint: int,
-                 confidence: float = 0.95, tilt_target: float | None = None
-                 ) -> dict[K, Sampling]:
+                 confidence: float = 0.95, tilt_target: float | None = None,
+                 bases: Mapping[K, SamplingBasis] | None = None) -> dict[K, Sampling]:
     """The sampling of each work of one parameter point (they share replications).
 
     One estimator serves all of them (their paired differences need it):
@@ -511,10 +516,14 @@ def sampling_for(works: Mapping[K, Work], estimator: str, first_checkpoint: int,
     :class:`~aoi_des.engines.importance.PolicyTilt`). What each work
     contributes -- its all-success totals, tilt, expected events and the
     failure probabilities of the reliability rule -- is its
-    :meth:`~aoi_des.engines.work.Work.basis`.
+    :meth:`~aoi_des.engines.work.Work.basis`; ``bases`` holds those already
+    computed (by a campaign's planning workers, of the same target and
+    checkpoint), the others are computed here.
     """
-    target = DEFAULT_TARGET if tilt_target is None else tilt_target
-    basis = {key: w.basis(target, first_checkpoint) for key, w in works.items()}
+    target = sampling_target(tilt_target)
+    known = bases or {}
+    basis = {key: known[key] if key in known else w.basis(target, first_checkpoint)
+             for key, w in works.items()}
     links = {w.link for w in works.values()}
     link = "mean" if links == {"mean"} else next(iter(links - {"mean"}))
     least = min((b.expected_events for b in basis.values() if b.expected_events is not None),
