@@ -31,7 +31,7 @@ from joblib.parallel import LokyBackend
 
 from aoi_des.errors import SimulationError, choice_error
 from aoi_des.experiments.provenance import code_versions
-from aoi_des.experiments.run.orphans import watch_parent
+from aoi_des.experiments.run.orphans import start_worker, watch_parent
 
 __all__ = [
     "BACKENDS",
@@ -76,28 +76,6 @@ def _guarded(func: Callable[..., Any], *args: Any) -> Any:
     """
     watch_parent()
     return func(*args)
-
-
-#: Memory growth [bytes] after which loky replaces a worker as leaking (loky's own default
-#: is 300 MB). A worker keeps the planner's bounded caches (the orders of the randomized
-#: policies and the cycles of their prefixes, the transmission flights: some 400 MB on a
-#: campaign along T); replacing it would drop them and start a process (1-2 s of imports).
-WORKER_MEMORY_GROWTH = 2 * 2**30
-
-
-def _loky_worker_start() -> None:
-    """The initializer of a loky worker: the parent watch, and loky's leak bound raised.
-
-    loky restarts a worker whose memory grew by more than its bound since its
-    first task, a heuristic for leaks; the caches of :mod:`aoi_des.caches`
-    grow to their bounds by design, so the bound is set to
-    :data:`WORKER_MEMORY_GROWTH`.
-    """
-    watch_parent()
-    from joblib.externals.loky import process_executor
-
-    process_executor._MAX_MEMORY_LEAK_SIZE = max(process_executor._MAX_MEMORY_LEAK_SIZE,
-                                                 WORKER_MEMORY_GROWTH)
 
 
 def shutdown_workers() -> None:
@@ -166,7 +144,7 @@ class Backend:
         # A loky worker watches its parent from its start, before its
         # first task is unpickled (which imports numpy, numba and the
         # planner: seconds on a loaded machine).
-        backend = None if self.name == "dask" else LokyBackend(initializer=_loky_worker_start)
+        backend = None if self.name == "dask" else LokyBackend(initializer=start_worker)
         self._parallel = joblib.Parallel(n_jobs=n, backend=backend,
                                          return_as="generator_unordered")
         self._parallel.__enter__()

@@ -15,6 +15,14 @@ The thread needs the GIL only for an instant every tenth of a second, so a
 worker busy in numpy or numba (``nogil``) exits all the same. Only the
 standard library is imported here: a child imports this module before
 anything heavy.
+
+:func:`start_worker`, the initializer of the loky workers, starts the watch
+and raises loky's leak bound: loky replaces a worker whose memory grew by
+300 MB since its first task, a heuristic for leaks, and the caches of
+:mod:`aoi_des.caches` (the orders of the randomized policies, the cycles
+of their prefixes, the transmission flights: some 400 MB on a campaign
+along T) grow to their bounds by design; a replaced worker would start
+again (1-2 s of imports) with them empty.
 """
 
 from __future__ import annotations
@@ -24,10 +32,12 @@ import sys
 import threading
 import time
 
-__all__ = ["POLL_S", "watch_parent"]
+__all__ = ["POLL_S", "WORKER_MEMORY_GROWTH", "start_worker", "watch_parent"]
 
 #: How often a worker checks that its parent is alive [s].
 POLL_S = 0.1
+#: Memory growth [bytes] after which loky replaces a worker (loky's default: 300 MB).
+WORKER_MEMORY_GROWTH = 2 * 2**30
 
 _lock = threading.Lock()
 _parent: list[int] = []
@@ -68,3 +78,16 @@ def watch_parent() -> None:
     if os.getppid() != _parent[0]:
         os._exit(1)
     threading.Thread(target=_watch, daemon=True, name="aoi-des-orphan-guard").start()
+
+
+def start_worker() -> None:
+    """The initializer of a loky worker: :func:`watch_parent`, and loky's leak bound raised.
+
+    The bound is set to :data:`WORKER_MEMORY_GROWTH` (module docstring) in
+    loky's module, which the worker runs, so it is loaded already.
+    """
+    watch_parent()
+    loky = sys.modules.get("joblib.externals.loky.process_executor")
+    if loky is not None:
+        bound = getattr(loky, "_MAX_MEMORY_LEAK_SIZE", 0)
+        loky._MAX_MEMORY_LEAK_SIZE = max(bound, WORKER_MEMORY_GROWTH)  # type: ignore[attr-defined]
