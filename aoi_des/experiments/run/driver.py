@@ -13,7 +13,10 @@ point, and
    handing every chunk to a *sink* as it completes (memory for ``simulate``,
    the SQLite store for a campaign);
 3. judges the rule at the checkpoint once a group's prefix is complete: the
-   group stops, or gets its next checkpoint.
+   group stops, or gets its next checkpoint. On loky the chunks run as a
+   stream: a group judged while others still run gets its next
+   checkpoint's chunks at once, so no worker waits for the round's last
+   chunk.
 
 Chunk sizing (one rule)
 -----------------------
