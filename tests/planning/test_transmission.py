@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from numpy.typing import NDArray
 
 from aoi_des import Scenario, plan
 from aoi_des.config import link
@@ -74,10 +75,11 @@ def test_plane_scalar_twins_agree_with_the_vector_functions(scenario: Scenario) 
     assert (np.asarray(sca_bits) > 0).any() and (np.asarray(sca_bits) == 0).any()
 
 
-def test_scalar_flight_is_the_vector_flight_of_one_path(scenario: Scenario) -> None:
-    start = np.array([150.0, 80.0, 25.0])
-    sca = transmission_profile_scalar(scenario, start, 80e6, 3000)
-    vec = transmission_profile(scenario, start[None, :], 80e6, 3000)
+def _assert_scalar_flight_is_the_vector_flight(scenario: Scenario, start: NDArray[np.float64],
+                                               need_bits: float, max_slots: int) -> None:
+    """The compiled one-path flight from ``start`` flies the vectorised flight of one path."""
+    sca = transmission_profile_scalar(scenario, start, need_bits, max_slots)
+    vec = transmission_profile(scenario, start[None, :], need_bits, max_slots)
     assert sca.bits.shape == vec.bits.shape
     np.testing.assert_allclose(sca.s, vec.s, rtol=0, atol=1e-9)
     np.testing.assert_allclose(sca.z, vec.z, rtol=0, atol=1e-9)
@@ -87,6 +89,11 @@ def test_scalar_flight_is_the_vector_flight_of_one_path(scenario: Scenario) -> N
     assert bool(sca.converged[0]) == bool(vec.converged[0])
 
 
+def test_scalar_flight_is_the_vector_flight_of_one_path(scenario: Scenario) -> None:
+    _assert_scalar_flight_is_the_vector_flight(scenario, np.array([150.0, 80.0, 25.0]),
+                                               80e6, 3000)
+
+
 @pytest.mark.parametrize("start", [(6.0, 3.0, 25.0), (-4.0, 9.0, 30.0), (0.0, 0.0, 60.0),
                                    (150.0, 80.0, 140.0), (30.0, -20.0, 5.0)])
 def test_flights_past_the_antenna_and_the_envelope_are_the_vector_flights(
@@ -94,14 +101,7 @@ def test_flights_past_the_antenna_and_the_envelope_are_the_vector_flights(
     # Starts beside or above the antenna (the separation disc's push-out) and
     # outside [h_min, h_max] (the step shortened to one): the scalar flight's
     # checks that skip their hypot fly the vector flight, which computes all.
-    x = np.array(start)
-    sca = transmission_profile_scalar(paper, x, 80e6, 1500)
-    vec = transmission_profile(paper, x[None, :], 80e6, 1500)
-    assert sca.bits.shape == vec.bits.shape
-    np.testing.assert_allclose(sca.s, vec.s, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(sca.z, vec.z, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(sca.cum_bits, vec.cum_bits, rtol=1e-9)
-    assert bool(sca.converged[0]) == bool(vec.converged[0])
+    _assert_scalar_flight_is_the_vector_flight(paper, np.array(start), 80e6, 1500)
 
 
 # --------------------------------------------------------------------------- #
