@@ -222,6 +222,36 @@ def al_hourani_mean_pathloss_plane_gradient(c: np.ndarray, horizontal_m: float, 
 
 
 @kernel
+def mean_pathloss_floor_kernel(kind: int, c: np.ndarray, distance_m: float, max_offset_m: float
+                               ) -> float:
+    """A lower bound [dB] on the mean pathloss at least ``distance_m`` [m] from the antenna.
+
+    Over every point whose 3-D distance to the antenna is at least
+    ``distance_m`` and whose height offset ``z - H`` is at most
+    ``max_offset_m`` [m] (the flight envelope's ``h_max - H``); ``-inf``
+    when the channel ``(kind, c)`` (``kernel_parameters()``) offers no such
+    bound (the TR 36.777 models) or ``distance_m`` is not positive. Non-decreasing in
+    ``distance_m``.
+
+    Al-Hourani (eq. (5)): ``PL = FSPL(d) + eta_NLoS + Pr_L (eta_LoS - eta_NLoS)``.
+    The free-space term grows with ``d``; ``Pr_L``, a logistic of the
+    elevation with ``b > 0``, grows with the elevation, whose sine ``dz / d``
+    is at most ``max(max_offset_m, 0) / distance_m`` there. So the pathloss
+    is at least ``FSPL(distance_m) + eta_NLoS + min(0, (eta_LoS - eta_NLoS)
+    Pr_L(phi_max))``, computed with :func:`al_hourani_mean_pathloss_plane_gradient`'s
+    formulas (the caller adds a margin over their rounding).
+    """
+    if kind != AL_HOURANI_KERNEL or not distance_m > 0.0:
+        return -math.inf
+    fspl = 20.0 * math.log10(distance_m) + c[3]
+    sine = min(max(max_offset_m, 0.0) / distance_m, 1.0)
+    x = c[0] * (math.degrees(math.asin(sine)) - c[1]) - c[2]
+    e = math.exp(-abs(x))
+    p = 1.0 / (1.0 + e) if x >= 0.0 else e / (1.0 + e)
+    return fspl + c[5] + min(0.0, (c[4] - c[5]) * p)
+
+
+@kernel
 def plane_pathloss_kernel(kind: int, c: np.ndarray, horizontal_m: float, offset_m: float,
                           height_m: float) -> float:
     """Mean pathloss [dB] at one point of the plane of the channel ``(kind, c)`` (compiled).
@@ -568,6 +598,7 @@ __all__ = [
     "free_space_pathloss_db",
     "horizontal_distance_m",
     "make_channel",
+    "mean_pathloss_floor_kernel",
     "mean_pathloss_kernel",
     "plane_pathloss_kernel",
 ]

@@ -22,12 +22,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from aoi_des.config.link import BITS_SLACK
 from aoi_des.model import geometry as geo
 from aoi_des.model.arrays import FloatArray
 from aoi_des.model.jit import kernel, python_max, python_min
 from aoi_des.model.sensing import attempts_needed_kernel, log_failure_kernel
-from aoi_des.planning.transmission import delivery_offset_kernel
+from aoi_des.planning.transmission import cannot_reach, delivery_offset_kernel
 from aoi_des.planning.transmission_cache import TransmissionCache
 
 if TYPE_CHECKING:
@@ -410,10 +409,10 @@ class SensingFlight:
         if at_least is not None:
             budget = min(budget, self._slots_to_reach(P, Ts, budget, at_least))
         cache = self.cache
-        if budget < 1 or cache.cannot_deliver(sc, need, budget):
+        start = self.geometry.positions_m[k]
+        if budget < 1 or cache.cannot_deliver(sc, need, budget, start):
             return None
-        prof = cache.profile(sc, self.geometry.positions_m[k], need, max_slots=budget,
-                             give_up=True)
+        prof = cache.profile(sc, start, need, max_slots=budget, give_up=True)
         if not prof.covers(need, budget):
             return None  # the flight gave up: the data cannot be sent within the budget
         tt, G = _upload_gain(prof.cum_bits[:, 0], float(prof.tail_bits[0]), float(need), P, Ts,
@@ -435,12 +434,15 @@ class SensingFlight:
         """
         sc = self.scenario
         bound = self.cache.slot_bits_bound(sc)
-        return _may_deliver(np.ascontiguousarray(ks, dtype=np.int64), self.geometry.distance_m,
-                            self.geometry.log_failure, float(sc.sensing.xi_per_m),
+        c = self.cache.flight_constants(sc)
+        g = self.geometry
+        return _may_deliver(np.ascontiguousarray(ks, dtype=np.int64), g.distance_m,
+                            g.log_failure, g.positions_m, float(sc.sensing.xi_per_m),
                             float(sc.sensing.p_th), int(self.start_slot), int(sc.horizon_slots),
                             int(sc.sensing.attempt_slots),
                             float(sc.sensing.data_per_attempt_bits),
-                            -1.0 if bound is None else float(bound))
+                            -1.0 if bound is None else float(bound), c.kind, c.channel, c.link,
+                            c.bs_x, c.bs_y)
 
     def _slots_to_reach(self, P: float, Ts: int, budget: int, at_least: float) -> int:
         """The longest upload [slots] (at most ``budget``) with which ``G_avg >= at_least``.
@@ -489,14 +491,17 @@ def _slots_to_reach(P: float, Ts: int, budget: int, at_least: float, start_slot:
 
 @kernel
 def _may_deliver(ks: NDArray[np.int64], distance_m: FloatArray, log_failure: FloatArray,
-                 xi: float, p_th: float, start_slot: int, horizon: int, t0: int, D: float,
-                 bound: float) -> NDArray[np.bool_]:
+                 positions_m: FloatArray, xi: float, p_th: float, start_slot: int, horizon: int,
+                 t0: int, D: float, bound: float, kind: int, channel: FloatArray,
+                 link: FloatArray, bs_x: float, bs_y: float) -> NDArray[np.bool_]:
     """:meth:`SensingFlight.may_deliver`: the checks of :meth:`SensingFlight.evaluate`.
 
     ``attempts_at`` (:func:`~aoi_des.model.sensing.attempts_needed_kernel`),
     :meth:`SensingFlight.success_probability` and
-    :meth:`TransmissionCache.cannot_deliver` (``bound`` [bit per slot], < 0
-    when not armed) in the same order, with the same operations.
+    :meth:`TransmissionCache.cannot_deliver` from the sensing point
+    (``bound`` [bit per slot], < 0 when not armed; ``kind`` to ``bs_y`` the
+    flight's constants, :func:`~aoi_des.planning.transmission.flight_constants`)
+    in the same order, with the same operations.
     """
     out = np.zeros(ks.shape[0], dtype=np.bool_)
     for i in range(ks.shape[0]):
@@ -514,7 +519,8 @@ def _may_deliver(ks: NDArray[np.int64], distance_m: FloatArray, log_failure: Flo
         budget = horizon - start_slot - k - w * t0
         if budget < 1:
             continue
-        if bound >= 0 and (w * D) * (1 - BITS_SLACK) > budget * bound * (1 + 1e-9):
+        if bound >= 0 and cannot_reach(kind, channel, link, bound, bs_x, bs_y, positions_m[k],
+                                       w * D, budget):
             continue
         out[i] = True
     return out

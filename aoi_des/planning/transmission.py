@@ -55,6 +55,7 @@ from aoi_des.model.arrays import FloatArray
 from aoi_des.model.channel import (
     AL_HOURANI_KERNEL,
     al_hourani_mean_pathloss_plane_gradient,
+    mean_pathloss_floor_kernel,
     plane_pathloss_kernel,
 )
 from aoi_des.model.jit import kernel, python_hypot, python_max, python_min
@@ -430,6 +431,67 @@ def transmission_profile_scalar(
         cum_bits=cum[:, None], converged=np.array([converged]), tail_bits=np.array([tail]))
 
 
+#: Margin [dB] over the rounding of the distance bound of :func:`cannot_reach`.
+REACH_MARGIN_DB = 0.01
+
+#: Pieces of the upload in which :func:`cannot_reach` bounds the bits.
+REACH_PIECES = 16
+
+
+@kernel
+def _slot_bits_beyond(kind: int, channel: FloatArray, link: FloatArray, cap: float,
+                      distance_m: float) -> float:
+    """An upper bound [bit] on the bits of a slot flown at least ``distance_m`` [m] from the
+    antenna: ``cap``, or less where the channel bounds its pathloss there
+    (:func:`~aoi_des.model.channel.mean_pathloss_floor_kernel`, the envelope's
+    ``h_max - H``), with :data:`REACH_MARGIN_DB` over the rounding."""
+    floor = mean_pathloss_floor_kernel(kind, channel, distance_m, link[7] - link[0])
+    if floor == -math.inf:
+        return cap
+    snr = (link[1] - floor) - link[2] + REACH_MARGIN_DB
+    return python_min(cap, slot_bits_kernel(snr, link[3], link[4], link[5]))
+
+
+@kernel
+def cannot_reach(kind: int, channel: FloatArray, link: FloatArray, cap: float, bs_x: float,
+                 bs_y: float, start_m: FloatArray, need_bits: float, n_slots: int) -> bool:
+    """Whether no transmission flight from ``start_m`` [m] sends ``need_bits`` [bit] in
+    ``n_slots`` slots: a test without flying, tighter than ``cap`` [bit per slot] alone.
+
+    ``(kind, channel, link, bs_x, bs_y)`` are :func:`flight_constants`'s,
+    ``cap`` a bound on the bits of any slot of any flight (the envelope's,
+    :meth:`~aoi_des.planning.transmission_cache.TransmissionCache.cannot_deliver`'s).
+
+    The bound: a flight (:func:`_fly`) moves at most ``v_max t_0`` per slot
+    (a step not pushed out is one gradient step, within 1e-9 of it; one
+    pushed out is shortened to it), so in slot ``j`` it is at least ``rho_0
+    - j v_max t_0`` from the antenna (``rho_0`` the start's distance), and
+    its tail slots after convergence are too. A slot's bits grow with the
+    SNR, which :func:`_slot_bits_beyond` bounds at that distance. Cut into
+    :data:`REACH_PIECES` pieces, each slot of a piece is bounded at the
+    piece's last slot (the bound grows as the distance falls): if the sum
+    stays below the need (with the slack of
+    :meth:`TransmissionProfile.delivery_offset` and ``1e-9`` more), no slot
+    ``j <= n_slots`` of the flight reaches it, and the flight would return
+    the same verdict. The start's distance is taken ``1e-12`` smaller and
+    the step ``1e-6`` longer, margins over their rounding.
+    """
+    need_lo = need_bits * (1 - BITS_SLACK)
+    if need_lo > n_slots * cap * (1 + 1e-9):
+        return True
+    rho = python_hypot(python_hypot(start_m[0] - bs_x, start_m[1] - bs_y),
+                       start_m[2] - link[0]) * (1 - 1e-12)
+    step = link[9] * (1 + 1e-6)
+    piece = max((n_slots + REACH_PIECES - 1) // REACH_PIECES, 1)
+    total = 0.0
+    for a in range(0, n_slots, piece):
+        b = min(n_slots, a + piece)
+        total += (b - a) * _slot_bits_beyond(kind, channel, link, cap, rho - (b - 1) * step)
+        if not need_lo > total * (1 + 1e-9):
+            return False
+    return True
+
+
 @kernel
 def _plane_snr(kind: int, channel: FloatArray, link: FloatArray, s: float, z: float) -> float:
     """Mean SNR [dB] at ``(s, z)`` of the plane: ``(P_T - PL) - sigma^2`` (eq. (6))."""
@@ -577,6 +639,7 @@ __all__ = [
     "GRADIENT_STEP_M",
     "FlightConstants",
     "TransmissionProfile",
+    "cannot_reach",
     "delivery_offset_kernel",
     "flight_constants",
     "transmission_profile",

@@ -26,6 +26,7 @@ from aoi_des.planning.transmission import (
     BOUND_MARGIN_DB,
     FlightConstants,
     TransmissionProfile,
+    cannot_reach,
     flight_constants,
     transmission_profile_scalar,
 )
@@ -207,22 +208,39 @@ class TransmissionCache:
             self._best = best_snr_in_envelope(scenario)
         return self._best
 
-    def cannot_deliver(self, scenario: Scenario, need_bits: float, max_slots: int) -> bool:
+    def cannot_deliver(self, scenario: Scenario, need_bits: float, max_slots: int,
+                       start_m: FloatArray | None = None) -> bool:
         """Whether no transmission flight can carry ``need_bits`` [bit] within ``max_slots``.
 
         A test without flying: a slot carries at most the bits of the best
         mean SNR of the flight envelope plus :data:`BOUND_MARGIN_DB` (the
         SNR grows along a flight, which stays in the envelope), so a need
         above ``max_slots`` such slots is out of reach; a flight would
-        return the same verdict. The bound is armed once the best SNR is
-        known (:meth:`best_snr`) or a flight has come back undelivered (the
-        case it is for: the last cycles of a horizon), and False before.
+        return the same verdict. With the flight's start ``start_m`` [m],
+        also the tighter bound of
+        :func:`~aoi_des.planning.transmission.cannot_reach`: a flight that
+        starts far from the antenna gets no closer than one step per slot.
+        The bound is armed once the best SNR is known (:meth:`best_snr`) or
+        a flight has come back undelivered (the case it is for: the last
+        cycles of a horizon), and False before.
         """
         self._bind(scenario)
         bound = self._slot_bits_bound(scenario)
         if bound is None:
             return False
-        return bool(need_bits * (1 - BITS_SLACK) > max_slots * bound * (1 + 1e-9))
+        if start_m is None:
+            return bool(need_bits * (1 - BITS_SLACK) > max_slots * bound * (1 + 1e-9))
+        k = self.flight_constants(scenario)
+        return bool(cannot_reach(k.kind, k.channel, k.link, bound, k.bs_x, k.bs_y, start_m,
+                                 float(need_bits), int(max_slots)))
+
+    def flight_constants(self, scenario: Scenario) -> FlightConstants:
+        """:func:`~aoi_des.planning.transmission.flight_constants` of the scenario, laid out once
+        (none depends on the horizon)."""
+        if self._constants is None:
+            self._bind(scenario)
+            self._constants = flight_constants(scenario)
+        return self._constants
 
     def slot_bits_bound(self, scenario: Scenario) -> float | None:
         """The bound [bit per slot] of :meth:`cannot_deliver`, or None before it is armed."""
@@ -274,11 +292,9 @@ class TransmissionCache:
             return prof
         self.misses += 1
         bound = self._slot_bits_bound(scenario) if give_up else None
-        if self._constants is None:
-            self._constants = flight_constants(scenario)  # none depends on the horizon
         prof = transmission_profile_scalar(scenario, np.asarray(start_m, dtype=float), need_bits,
                                            max_slots, resume=prof, give_up_bits=bound,
-                                           constants=self._constants)
+                                           constants=self.flight_constants(scenario))
         self._undelivered = self._undelivered or bool(prof.cum_bits[-1, 0] < need_bits
                                                      and not prof.converged[0])
         self._profiles[key] = prof
