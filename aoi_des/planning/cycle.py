@@ -307,10 +307,14 @@ def build_cycle(
     need = w * sc.sensing.data_per_attempt_bits
     g = start_slot + k + w * t0
     xyz, slot_bits, slot_snr = _uploads(sc, prof, lam)
-    positions, tx_slots, tx_bits, snr = _cycle_arrays(flight, int(w * t0), xyz, slot_bits,
-                                                      slot_snr, lam, int(g))
+    positions, tx_slots, tx_bits, snr, bits_sent = _cycle_arrays(
+        flight, int(w * t0), xyz, slot_bits, slot_snr, lam, int(g))
     xi = sc.sensing.xi_per_m
-    return Cycle(
+    # The dataclass's __init__ result, field for field in its order, without
+    # the frozen class's per-field object.__setattr__ (as Cycle.shifted does):
+    # a random order builds some ten cycles.
+    out = object.__new__(Cycle)
+    out.__dict__.update(
         task=int(task),
         start_slot=int(start_slot),
         sensing_start_slot=int(start_slot + k),
@@ -322,7 +326,7 @@ def build_cycle(
         attempt_probability=math.exp(-xi * dist),
         sensing_distance_m=dist,
         bits_required=float(need),
-        bits_sent=float(slot_bits[:lam].sum()),
+        bits_sent=bits_sent,
         positions_m=positions,
         tx_slots=tx_slots,
         tx_snr_db=snr,
@@ -330,6 +334,7 @@ def build_cycle(
         average_gain=design.average_gain,
         iterations=design.iterations,
     )
+    return out
 
 
 def _uploads(sc: Scenario, prof: TransmissionProfile, lam: int
@@ -399,15 +404,85 @@ def _upload_slots(s: FloatArray, z: FloatArray, origin: FloatArray, direction: F
 
 
 @kernel
+def _pairwise_block(a: FloatArray, lo: int, n: int) -> float:
+    """numpy's ``pairwise_sum`` of ``a[lo:lo + n]``, ``n <= 128``: below 8 elements a plain loop,
+    else eight interleaved running sums combined as ``((r0 + r1) + (r2 + r3)) + ((r4 + r5)
+    + (r6 + r7))``, the last ``n % 8`` elements added after in order."""
+    if n < 8:
+        res = -0.0
+        for i in range(n):
+            res += a[lo + i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    m = n - n % 8
+    while i < m:
+        j = lo + i
+        r0 += a[j]
+        r1 += a[j + 1]
+        r2 += a[j + 2]
+        r3 += a[j + 3]
+        r4 += a[j + 4]
+        r5 += a[j + 5]
+        r6 += a[j + 6]
+        r7 += a[j + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@kernel
+def _pairwise_sum(a: FloatArray, n: int) -> float:
+    """``a[:n].sum()`` [the array's unit], numpy's pairwise summation step for step.
+
+    numpy reduces a contiguous float64 array with its ``pairwise_sum``:
+    blocks of at most 128 elements as :func:`_pairwise_block`, a longer
+    span as the sum of its two halves (the first a multiple of 8 elements),
+    each summed the same way, added to the reduction's identity 0. The
+    same operations in the same order give the same bits (a test compares
+    the two). The halving is walked with explicit stacks (a recursive
+    kernel is not safe in numba's disk cache): a span is split, its halves
+    summed, then combined left + right, as the recursion does.
+    """
+    spans = np.empty((200, 3), dtype=np.int64)  # (start, length, halves done)
+    values = np.empty(100)
+    top, n_values = 0, 0
+    spans[0, 0], spans[0, 1], spans[0, 2] = 0, n, 0
+    top = 1
+    while top > 0:
+        top -= 1
+        lo, m, done = spans[top, 0], spans[top, 1], spans[top, 2]
+        if m <= 128:
+            values[n_values] = _pairwise_block(a, lo, m)
+            n_values += 1
+        elif done:
+            n_values -= 1
+            values[n_values - 1] = values[n_values - 1] + values[n_values]
+        else:
+            m2 = m // 2
+            m2 -= m2 % 8
+            spans[top, 0], spans[top, 1], spans[top, 2] = lo, m, 1
+            spans[top + 1, 0], spans[top + 1, 1], spans[top + 1, 2] = lo + m2, m - m2, 0
+            spans[top + 2, 0], spans[top + 2, 1], spans[top + 2, 2] = lo, m2, 0
+            top += 3
+    return 0.0 + values[0]
+
+
+@kernel
 def _cycle_arrays(flight: FloatArray, hover: int, xyz: FloatArray, slot_bits: FloatArray,
                   slot_snr: FloatArray, lam: int, generation: int
-                  ) -> tuple[FloatArray, NDArray[np.int64], FloatArray, FloatArray]:
+                  ) -> tuple[FloatArray, NDArray[np.int64], FloatArray, FloatArray, float]:
     """A cycle's arrays from its sensing flight and its upload's first ``lam`` slots.
 
     The positions at every instant (the flight's, ``hover`` instants at the
     sensing point, the upload's ``lam`` slots, :func:`_uploads`), the start
     instants of the upload slots that carry data (the upload starts at the
-    instant ``generation``), their bits and their mean SNR [dB].
+    instant ``generation``), their bits, their mean SNR [dB], and the bits
+    sent [bit], ``slot_bits[:lam].sum()`` as numpy sums it (:func:`_pairwise_sum`).
     """
     k1 = flight.shape[0]
     positions = np.empty((k1 + hover + lam, 3))
@@ -425,7 +500,8 @@ def _cycle_arrays(flight: FloatArray, hover: int, xyz: FloatArray, slot_bits: Fl
             tx_bits[n_tx] = slot_bits[j]
             snr[n_tx] = slot_snr[j]
             n_tx += 1
-    return positions, tx[:n_tx].copy(), tx_bits[:n_tx].copy(), snr[:n_tx].copy()
+    sent = _pairwise_sum(slot_bits, lam)
+    return positions, tx[:n_tx].copy(), tx_bits[:n_tx].copy(), snr[:n_tx].copy(), sent
 
 
 OPTIMIZERS: dict[str, Callable[..., CycleDesign | None]] = {

@@ -15,6 +15,7 @@ References
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -203,12 +204,22 @@ class FlightGeometry:
         """The flight slots the paper's first step tries when the longest flight fails.
 
         A coarse grid of 17 flight times from ``kmax`` to 0, rounded to whole
-        slots, distinct, longest first (``kmax`` itself first); computed once.
+        slots, distinct, longest first (``kmax`` itself first); a function of
+        ``kmax`` alone (:func:`_shorter_flights`).
         """
         if self._shorter is None:
-            grid = np.unique(np.linspace(self.kmax, 0, 17).round().astype(np.int64))[::-1]
-            self._shorter = np.ascontiguousarray(grid)
+            self._shorter = _shorter_flights(self.kmax)
         return self._shorter
+
+
+@functools.lru_cache(maxsize=4096)
+def _shorter_flights(kmax: int) -> NDArray[np.int64]:
+    """:meth:`FlightGeometry.shorter_flights` of a flight of ``kmax`` slots (read-only, shared:
+    the cycles of an order start from a new point each, mostly with a ``kmax`` seen before)."""
+    grid = np.ascontiguousarray(
+        np.unique(np.linspace(kmax, 0, 17).round().astype(np.int64))[::-1])
+    grid.flags.writeable = False
+    return grid
 
 
 @kernel

@@ -589,3 +589,14 @@ def test_proposition_2_with_the_optimizer_on_the_paper_scenario(paper: Scenario)
     steps = np.diff(tt)
     assert np.all(steps > 0)
     assert np.all(np.diff(steps) <= 1.0)
+
+
+def test_the_cycle_arrays_sum_the_bits_as_numpy_does() -> None:
+    # bits_sent is numpy's pairwise sum of the upload's slots, to the last bit:
+    # the compiled sum replicates it for every length (the blocks of 8 and
+    # 128 elements and their halving).
+    rng = np.random.default_rng(23)
+    for n in [*range(0, 300), 1000, 1023, 4097, 20011, 70000]:
+        bits = rng.uniform(0.0, 2e5, n + 3) * (rng.random(n + 3) > 0.2)
+        sent = cy._cycle_arrays(np.zeros((1, 3)), 0, np.zeros((n + 1, 3)), bits, bits, n, 0)[4]
+        assert sent == float(bits[:n].sum()), n

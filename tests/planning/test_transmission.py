@@ -303,6 +303,34 @@ def test_cannot_deliver_agrees_with_the_flights(paper: Scenario) -> None:
     assert refused > 5
 
 
+def test_the_distance_bound_never_refuses_what_a_flight_sends(scenario: Scenario) -> None:
+    # For every prefix of a flight (and its tail after convergence), the
+    # bits it sent are not refused by the bound from its start point; the
+    # bound refuses more than the envelope's alone (Al-Hourani), or the same
+    # (TR 36.777: no pathloss floor).
+    rng = np.random.default_rng(17)
+    cache = TransmissionCache()
+    cache.best_snr(scenario)
+    cap = cache.slot_bits_bound(scenario)
+    assert cap is not None
+    tighter = 0
+    for _ in range(40):
+        r, a = rng.uniform(0.0, 600.0), rng.uniform(0.0, 2 * np.pi)
+        x = np.array([r * np.cos(a), r * np.sin(a), rng.uniform(25.0, 100.0)])
+        p = transmission_profile_scalar(scenario, x, 1e12, 1500)
+        cum, L = p.cum_bits[:, 0], p.bits.shape[0]
+        tail = float(p.tail_bits[0])
+        ns = [*range(1, L + 1), *(L + m for m in (1, 10, 500))]
+        for n in ns:
+            sent = float(cum[n]) if n <= L else float(cum[L]) + (n - L) * tail
+            assert not cache.cannot_deliver(scenario, sent, n, x), (x, n)
+            need = sent * 1.5 + 1.0
+            refused = cache.cannot_deliver(scenario, need, n, x)
+            assert refused >= cache.cannot_deliver(scenario, need, n)
+            tighter += refused and not cache.cannot_deliver(scenario, need, n)
+    assert (tighter > 100) == (scenario.channel.model == "al-hourani")
+
+
 def test_a_flight_gives_up_only_when_it_cannot_deliver_in_time(paper: Scenario) -> None:
     # With the cache's bound on a slot's bits, a flight that delivers is flown
     # as without it, bit for bit; one that does not stops early, as a prefix
