@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from aoi_des.caches import register_function
 from aoi_des.model import geometry as geo
 from aoi_des.model.arrays import FloatArray
 from aoi_des.model.jit import kernel, python_max, python_min
@@ -212,6 +213,8 @@ class FlightGeometry:
         return self._shorter
 
 
+@register_function("planning.cycle_design.shorter_flights",
+                   "the paper method's grid of shorter sensing flights, by kmax")
 @functools.lru_cache(maxsize=4096)
 def _shorter_flights(kmax: int) -> NDArray[np.int64]:
     """:meth:`FlightGeometry.shorter_flights` of a flight of ``kmax`` slots (read-only, shared:
@@ -240,20 +243,35 @@ def flight_geometry(scenario: Scenario, task: int, start_m: FloatArray,
     """
     x0 = np.asarray(start_m, dtype=float)
     return cache.remember(scenario, ("sensing flight", int(task), x0.tobytes()),
-                          lambda: _flight_geometry(scenario, task, x0), any_horizon=True)
+                          lambda: _flight_geometry(scenario, task, x0, cache),
+                          any_horizon=True)
 
 
-def _flight_geometry(scenario: Scenario, task: int, start_m: FloatArray) -> FlightGeometry:
+def _flight_geometry(scenario: Scenario, task: int, start_m: FloatArray,
+                     cache: TransmissionCache) -> FlightGeometry:
     """:class:`FlightGeometry` of the flight from ``start_m`` [m] to task ``task``."""
-    target = target_m(scenario, task)
-    h_min, h_max, bs, sep = envelope(scenario)
+    target, floor, h_min, h_max, bs, sep = cache.remember(
+        scenario, ("sensing target", int(task)), lambda: _sensing_target(scenario, task),
+        any_horizon=True)
     xi = float(scenario.sensing.xi_per_m)
     pos, dist, closest, log_failure, closest_log_failure, kmax = _flight_points(
-        np.ascontiguousarray(start_m, dtype=float), target,
-        geo.sensing_height_m(target, h_min, h_max, bs, sep), float(h_min), float(h_max),
-        np.asarray(bs, dtype=float), float(sep), float(scenario.step_m), xi)
+        np.ascontiguousarray(start_m, dtype=float), target, floor, h_min, h_max, bs, sep,
+        float(scenario.step_m), xi)
     return FlightGeometry(pos, dist, int(kmax), closest, log_failure, closest_log_failure, xi,
                           float(scenario.sensing.p_th))
+
+
+def _sensing_target(scenario: Scenario, task: int
+                    ) -> tuple[FloatArray, float, float, float, FloatArray, float]:
+    """What every sensing flight to task ``task`` reads: the target [m], the sensing height
+    (:func:`~aoi_des.model.geometry.sensing_height_m`) and :func:`envelope`'s limits [m],
+    as :func:`_flight_points` takes them (a function of the task and the envelope alone;
+    the arrays left writeable, which nothing writes: the kernel's one specialization)."""
+    target = target_m(scenario, task)
+    h_min, h_max, bs, sep = envelope(scenario)
+    bs = np.asarray(bs, dtype=float)
+    return (target, geo.sensing_height_m(target, h_min, h_max, bs, sep), float(h_min),
+            float(h_max), bs, float(sep))
 
 
 @kernel
