@@ -35,7 +35,7 @@ if TYPE_CHECKING:
     from aoi_des.config.scenario import Scenario
 
 __all__ = ["CycleDesign", "FlightGeometry", "SensingFlight", "average_gain", "envelope",
-           "flight_geometry", "target_m"]
+           "flight_geometry", "no_design_delivers", "target_m"]
 
 
 @dataclass(frozen=True)
@@ -484,6 +484,69 @@ class SensingFlight:
         return int(_slots_to_reach(float(P), int(Ts), int(budget), float(at_least),
                                    int(self.start_slot), float(self.previous_generation),
                                    int(self.scenario.horizon_slots)))
+
+
+def no_design_delivers(scenario: Scenario, start_m: FloatArray, start_slot: int,
+                       cache: TransmissionCache) -> bool:
+    """Whether no design of any task's cycle from ``start_m`` [m] at ``start_slot`` delivers by T.
+
+    True only when :meth:`SensingFlight.evaluate` would return None for
+    every design (``k`` flight slots, ``omega`` attempts) of every task
+    from there, so that an optimizer may answer None without looking at
+    one. A design that meets ``p_th`` makes at least ``omega_0`` attempts
+    (:func:`_fewest_attempts`), so it generates after ``omega_0 t0`` slots
+    or more and sends ``omega_0`` attempts' data or more. Its sensing point
+    lies within ``k`` steps of ``start_m`` (the flight moves ``v_max t_0``
+    per slot along its way-points) and its upload moves no faster, so the
+    upload's slot ``j`` is flown at least ``rho_0 - (k + j) v_max t_0``
+    from the antenna: its slots carry no more bits than the first ``k +
+    budget <= T - t - omega_0 t0`` slots of a flight from ``start_m``
+    would at the bound of :func:`~aoi_des.planning.transmission.cannot_reach`
+    (the bound of each slot grows as the distance falls, and the first
+    ``k`` add bits). When those cannot carry ``omega_0`` attempts' data,
+    none of the designs delivers in time. False before the cache's bound
+    is armed (:meth:`TransmissionCache.cannot_deliver`).
+    """
+    bound = cache.slot_bits_bound(scenario)
+    if bound is None:
+        return False
+    sens = scenario.sensing
+    start = np.asarray(start_m, dtype=float)
+    w0 = _fewest_attempts(scenario, float(start[2]), cache)
+    rest = scenario.horizon_slots - int(start_slot) - w0 * sens.attempt_slots
+    if rest <= 0:
+        return True
+    c = cache.flight_constants(scenario)
+    return bool(cannot_reach(c.kind, c.channel, c.link, bound, c.bs_x, c.bs_y, start,
+                             float(w0 * sens.data_per_attempt_bits), int(rest)))
+
+
+def _fewest_attempts(scenario: Scenario, start_height_m: float, cache: TransmissionCache
+                     ) -> int:
+    """A lower bound on the attempts of any design that meets ``p_th`` from a start at
+    ``start_height_m`` [m] (:func:`no_design_delivers`), remembered.
+
+    Every point of a sensing flight is at least ``d = min(h_min, start
+    height)`` above the ground, so at least ``d`` from its target: one
+    attempt there succeeds with ``p <= exp(-xi d)``, and ``omega`` attempts
+    with at most the ``P`` of ``omega`` attempts at ``d``. So a design that
+    meets ``p_th`` makes at least the fewest attempts that meet it at ``d``
+    (:func:`~aoi_des.model.sensing.attempts_needed_kernel`), one fewer when
+    the ``P`` of one fewer at ``d`` is within ``1e-12`` of ``p_th`` (a
+    margin over the rounding of the computed ``P``, which the designs'
+    checks compare).
+    """
+    sens = scenario.sensing
+    d = max(min(float(scenario.uav.min_height_m), start_height_m), 0.0)
+
+    def fewest() -> int:
+        w = int(attempts_needed_kernel(d, float(sens.xi_per_m), float(sens.p_th)))
+        if w > 1 and not -math.expm1((w - 1) * log_failure_kernel(d, float(sens.xi_per_m))) \
+                < sens.p_th * (1 - 1e-12):
+            w -= 1
+        return max(w, 1)
+
+    return cache.remember(scenario, ("fewest attempts", d), fewest, any_horizon=True)
 
 
 @kernel

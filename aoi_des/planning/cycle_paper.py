@@ -28,7 +28,7 @@ from aoi_des.model.sensing import (
     attempt_success_probability,
     flight_times_kernel,
 )
-from aoi_des.planning.cycle_design import CycleDesign, SensingFlight
+from aoi_des.planning.cycle_design import CycleDesign, SensingFlight, no_design_delivers
 from aoi_des.planning.transmission_cache import TransmissionCache
 
 if TYPE_CHECKING:
@@ -599,6 +599,9 @@ def optimize_cycle_paper(
     Section IV of [1]: eqs. (15)-(17), Remark 1 (IV-A2), the algorithm (IV-C),
     Proposition 1 (IV-D).
     """
+    cache = cache if cache is not None else TransmissionCache()
+    if no_design_delivers(scenario, start_m, start_slot, cache):
+        return None  # the last cycles of a horizon: proved without a flight
     f = SensingFlight.of(scenario, task, start_m, start_slot, previous_generation, cache)
     current = _paper_initial_design(f)
     if current is None:

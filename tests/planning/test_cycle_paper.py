@@ -158,3 +158,34 @@ def test_capped_flights_give_the_designs_of_full_flights(make_scenario, r, a, sx
                        self, k, w, iterations))
         full = cp.optimize_cycle_paper(sc, 0, x0, t, -gfrac * t, cache=TransmissionCache())
     assert capped == full
+
+
+def test_no_design_delivers_only_where_the_search_finds_none(paper) -> None:
+    # Where the bound proves that no design of any task delivers by T, the
+    # paper method's first step and the threshold search find none either
+    # (nor any design with more attempts than the fewest); it proves some of
+    # the starts near the end of the horizon, not the early ones.
+    from aoi_des.config.scenario import load_scenario
+
+    sc = load_scenario("paper")
+    rng = np.random.default_rng(29)
+    cache = TransmissionCache()
+    cache.best_snr(sc)
+    T = sc.horizon_slots
+    proved = 0
+    for _ in range(80):
+        r, a = rng.uniform(0.0, 450.0), rng.uniform(0.0, 2 * np.pi)
+        x = np.array([r * np.cos(a), r * np.sin(a), rng.uniform(25.0, 100.0)])
+        t = int(T - rng.integers(1, 2500))
+        if not cd.no_design_delivers(sc, x, t, cache):
+            continue
+        proved += 1
+        for task in range(sc.n_tasks):
+            f = SensingFlight.of(sc, task, x, t, -1000.0, cache)
+            assert cp._paper_initial_design(f) is None
+            assert cy.optimize_cycle_threshold(sc, task, x, t, -1000.0, cache=cache) is None
+            for k in (0, f.kmax // 2, f.kmax):
+                for w in range(f.geometry.attempts_at(k), f.geometry.attempts_at(k) + 4):
+                    assert f.evaluate(k, w) is None
+    assert proved > 10
+    assert not cd.no_design_delivers(sc, np.array([150.0, 80.0, 25.0]), 0, cache)
