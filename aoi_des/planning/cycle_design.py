@@ -494,7 +494,7 @@ def no_design_delivers(scenario: Scenario, start_m: FloatArray, start_slot: int,
     every design (``k`` flight slots, ``omega`` attempts) of every task
     from there, so that an optimizer may answer None without looking at
     one. A design that meets ``p_th`` makes at least ``omega_0`` attempts
-    (:func:`_fewest_attempts`), so it generates after ``omega_0 t0`` slots
+    (:func:`fewest_attempts_kernel`), so it generates after ``omega_0 t0`` slots
     or more and sends ``omega_0`` attempts' data or more. Its sensing point
     lies within ``k`` steps of ``start_m`` (the flight moves ``v_max t_0``
     per slot along its way-points) and its upload moves no faster, so the
@@ -511,20 +511,18 @@ def no_design_delivers(scenario: Scenario, start_m: FloatArray, start_slot: int,
     if bound is None:
         return False
     sens = scenario.sensing
-    start = np.asarray(start_m, dtype=float)
-    w0 = _fewest_attempts(scenario, float(start[2]), cache)
-    rest = scenario.horizon_slots - int(start_slot) - w0 * sens.attempt_slots
-    if rest <= 0:
-        return True
     c = cache.flight_constants(scenario)
-    return bool(cannot_reach(c.kind, c.channel, c.link, bound, c.bs_x, c.bs_y, start,
-                             float(w0 * sens.data_per_attempt_bits), int(rest)))
+    return bool(_no_design_delivers(
+        c.kind, c.channel, c.link, bound, c.bs_x, c.bs_y, np.asarray(start_m, dtype=float),
+        int(start_slot), int(scenario.horizon_slots), float(scenario.uav.min_height_m),
+        float(sens.xi_per_m), float(sens.p_th), int(sens.attempt_slots),
+        float(sens.data_per_attempt_bits)))
 
 
-def _fewest_attempts(scenario: Scenario, start_height_m: float, cache: TransmissionCache
-                     ) -> int:
+@kernel
+def fewest_attempts_kernel(start_height_m: float, h_min: float, xi: float, p_th: float) -> int:
     """A lower bound on the attempts of any design that meets ``p_th`` from a start at
-    ``start_height_m`` [m] (:func:`no_design_delivers`), remembered.
+    ``start_height_m`` [m] (:func:`no_design_delivers`).
 
     Every point of a sensing flight is at least ``d = min(h_min, start
     height)`` above the ground, so at least ``d`` from its target: one
@@ -536,17 +534,24 @@ def _fewest_attempts(scenario: Scenario, start_height_m: float, cache: Transmiss
     margin over the rounding of the computed ``P``, which the designs'
     checks compare).
     """
-    sens = scenario.sensing
-    d = max(min(float(scenario.uav.min_height_m), start_height_m), 0.0)
+    d = python_max(python_min(h_min, start_height_m), 0.0)
+    w = attempts_needed_kernel(d, xi, p_th)
+    if w > 1 and not -math.expm1((w - 1) * log_failure_kernel(d, xi)) < p_th * (1 - 1e-12):
+        w -= 1
+    return max(w, 1)
 
-    def fewest() -> int:
-        w = int(attempts_needed_kernel(d, float(sens.xi_per_m), float(sens.p_th)))
-        if w > 1 and not -math.expm1((w - 1) * log_failure_kernel(d, float(sens.xi_per_m))) \
-                < sens.p_th * (1 - 1e-12):
-            w -= 1
-        return max(w, 1)
 
-    return cache.remember(scenario, ("fewest attempts", d), fewest, any_horizon=True)
+@kernel
+def _no_design_delivers(kind: int, channel: FloatArray, link: FloatArray, cap: float,
+                        bs_x: float, bs_y: float, start_m: FloatArray, start_slot: int,
+                        horizon: int, h_min: float, xi: float, p_th: float, t0: int,
+                        D: float) -> bool:
+    """:func:`no_design_delivers` in one compiled call (``D`` the data per attempt [bit])."""
+    w0 = fewest_attempts_kernel(start_m[2], h_min, xi, p_th)
+    rest = horizon - start_slot - w0 * t0
+    if rest <= 0:
+        return True
+    return cannot_reach(kind, channel, link, cap, bs_x, bs_y, start_m, w0 * D, rest)
 
 
 @kernel
