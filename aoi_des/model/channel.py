@@ -228,7 +228,7 @@ def mean_pathloss_floor_kernel(kind: int, c: np.ndarray, distance_m: float, max_
 
     Over every point whose 3-D distance to the antenna is at least
     ``distance_m`` and whose height offset ``z - H`` is at most
-    ``max_offset_m`` [m] (the flight envelope's ``h_max - H``); ``-inf``
+    ``max_offset_m`` [m] (at most the flight envelope's ``h_max - H``); ``-inf``
     when the channel ``(kind, c)`` (``kernel_parameters()``) offers no such
     bound (the TR 36.777 models) or ``distance_m`` is not positive. Non-decreasing in
     ``distance_m``.

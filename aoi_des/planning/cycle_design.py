@@ -499,13 +499,14 @@ def no_design_delivers(scenario: Scenario, start_m: FloatArray, start_slot: int,
     lies within ``k`` steps of ``start_m`` (the flight moves ``v_max t_0``
     per slot along its way-points) and its upload moves no faster, so the
     upload's slot ``j`` is flown at least ``rho_0 - (k + j) v_max t_0``
-    from the antenna: its slots carry no more bits than the first ``k +
-    budget <= T - t - omega_0 t0`` slots of a flight from ``start_m``
-    would at the bound of :func:`~aoi_des.planning.transmission.cannot_reach`
-    (the bound of each slot grows as the distance falls, and the first
+    from the antenna and at most ``z_0 + (k + j) v_max t_0`` high: its slots
+    carry no more bits than the first ``k + budget <= T - t - omega_0 t0``
+    slots of a flight from ``start_m`` would at the bound of
+    :func:`~aoi_des.planning.transmission.cannot_reach` (the bound of each
+    slot grows as the distance falls and the height rises, and the first
     ``k`` add bits). When those cannot carry ``omega_0`` attempts' data,
-    none of the designs delivers in time. False before the cache's bound
-    is armed (:meth:`TransmissionCache.cannot_deliver`).
+    none of the designs delivers in time. False before the cache's bound is
+    armed (:meth:`TransmissionCache.cannot_deliver`).
     """
     bound = cache.slot_bits_bound(scenario)
     if bound is None:

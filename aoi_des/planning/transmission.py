@@ -440,12 +440,14 @@ REACH_PIECES = 16
 
 @kernel
 def _slot_bits_beyond(kind: int, channel: FloatArray, link: FloatArray, cap: float,
-                      distance_m: float) -> float:
+                      distance_m: float, height_m: float) -> float:
     """An upper bound [bit] on the bits of a slot flown at least ``distance_m`` [m] from the
-    antenna: ``cap``, or less where the channel bounds its pathloss there
-    (:func:`~aoi_des.model.channel.mean_pathloss_floor_kernel`, the envelope's
-    ``h_max - H``), with :data:`REACH_MARGIN_DB` over the rounding."""
-    floor = mean_pathloss_floor_kernel(kind, channel, distance_m, link[7] - link[0])
+    antenna and at most ``height_m`` [m] high: ``cap``, or less where the channel bounds
+    its pathloss there (:func:`~aoi_des.model.channel.mean_pathloss_floor_kernel`, with
+    the height offset ``min(height_m, h_max) - H``), with :data:`REACH_MARGIN_DB` over
+    the rounding. It grows as the distance falls and as the height rises."""
+    floor = mean_pathloss_floor_kernel(kind, channel, distance_m,
+                                       python_min(height_m, link[7]) - link[0])
     if floor == -math.inf:
         return cap
     snr = (link[1] - floor) - link[2] + REACH_MARGIN_DB
@@ -465,28 +467,31 @@ def cannot_reach(kind: int, channel: FloatArray, link: FloatArray, cap: float, b
     The bound: a flight (:func:`_fly`) moves at most ``v_max t_0`` per slot
     (a step not pushed out is one gradient step, within 1e-9 of it; one
     pushed out is shortened to it), so in slot ``j`` it is at least ``rho_0
-    - j v_max t_0`` from the antenna (``rho_0`` the start's distance), and
-    its tail slots after convergence are too. A slot's bits grow with the
-    SNR, which :func:`_slot_bits_beyond` bounds at that distance. Cut into
-    :data:`REACH_PIECES` pieces, each slot of a piece is bounded at the
-    piece's last slot (the bound grows as the distance falls): if the sum
-    stays below the need (with the slack of
+    - j v_max t_0`` from the antenna (``rho_0`` the start's distance) and at
+    most ``z_0 + j v_max t_0`` high, and its tail slots after convergence
+    are too. A slot's bits grow with the SNR, which :func:`_slot_bits_beyond`
+    bounds there. Cut into :data:`REACH_PIECES` pieces, each slot of a piece
+    is bounded at the piece's last slot (the bound grows with ``j``): if the
+    sum stays below the need (with the slack of
     :meth:`TransmissionProfile.delivery_offset` and ``1e-9`` more), no slot
     ``j <= n_slots`` of the flight reaches it, and the flight would return
-    the same verdict. The start's distance is taken ``1e-12`` smaller and
-    the step ``1e-6`` longer, margins over their rounding.
+    the same verdict. The start's distance is taken ``1e-12`` smaller, its
+    height ``1e-9`` m higher and the step ``1e-6`` longer, margins over
+    their rounding.
     """
     need_lo = need_bits * (1 - BITS_SLACK)
     if need_lo > n_slots * cap * (1 + 1e-9):
         return True
     rho = python_hypot(python_hypot(start_m[0] - bs_x, start_m[1] - bs_y),
                        start_m[2] - link[0]) * (1 - 1e-12)
+    z0 = start_m[2] + 1e-9
     step = link[9] * (1 + 1e-6)
     piece = max((n_slots + REACH_PIECES - 1) // REACH_PIECES, 1)
     total = 0.0
     for a in range(0, n_slots, piece):
         b = min(n_slots, a + piece)
-        total += (b - a) * _slot_bits_beyond(kind, channel, link, cap, rho - (b - 1) * step)
+        total += (b - a) * _slot_bits_beyond(kind, channel, link, cap, rho - (b - 1) * step,
+                                             z0 + (b - 1) * step)
         if not need_lo > total * (1 + 1e-9):
             return False
     return True
