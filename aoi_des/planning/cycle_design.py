@@ -437,15 +437,25 @@ class SensingFlight:
         need = w * sensing.data_per_attempt_bits
         if at_least is not None:
             budget = min(budget, self._slots_to_reach(P, Ts, budget, at_least))
+        if budget < 1:
+            return None
         cache = self.cache
         start = self.geometry.positions_m[k]
-        if budget < 1 or cache.cannot_deliver(sc, need, budget, start):
-            return None
-        prof = cache.profile(sc, start, need, max_slots=budget, give_up=True)
-        if not prof.covers(need, budget):
-            return None  # the flight gave up: the data cannot be sent within the budget
+        # A stored flight that answers the request is used as it is; the test
+        # without flying is then needed only where its upload is longer than
+        # the budget (a delivery within the budget is never refused by it).
+        prof = cache.stored_profile(sc, start, need, budget)
+        stored = prof is not None
+        if prof is None:
+            if cache.cannot_deliver(sc, need, budget, start):
+                return None
+            prof = cache.profile(sc, start, need, max_slots=budget, give_up=True)
+            if not prof.covers(need, budget):
+                return None  # the flight gave up: the data cannot be sent within the budget
         tt, G = _upload_gain(prof.cum_bits[:, 0], float(prof.tail_bits[0]), float(need), P, Ts,
                              self.start_slot, self.previous_generation, T)
+        if stored and tt > budget and cache.cannot_deliver(sc, need, budget, start):
+            return None
         if not math.isfinite(G) or (at_least is not None and G < at_least):
             return None
         return CycleDesign(k, w, tt, P, G, iterations)

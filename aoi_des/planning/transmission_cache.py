@@ -269,6 +269,21 @@ class TransmissionCache:
                                 "use one cache per scenario")
         self._scenario = scenario
 
+    def stored_profile(self, scenario: Scenario, start_m: FloatArray, need_bits: float,
+                       max_slots: int) -> TransmissionProfile | None:
+        """:meth:`profile`'s answer when a stored flight covers the request, else None
+        (nothing flown; a stored flight found counts as a hit, as :meth:`profile` counts it)."""
+        if scenario is not self._scenario:
+            self._bind(scenario)
+        x = start_m.tolist() if isinstance(start_m, np.ndarray) else start_m
+        key = (float(x[0]), float(x[1]), float(x[2]))
+        prof = self._profiles.get(key)
+        if prof is not None and prof.covers(need_bits, max_slots):
+            self.hits += 1
+            self._profiles.move_to_end(key)
+            return prof
+        return None
+
     def profile(self, scenario: Scenario, start_m: FloatArray, need_bits: float,
                 max_slots: int, *, give_up: bool = False) -> TransmissionProfile:
         """The transmission flight from ``start_m`` [m] for ``need_bits`` [bit], ``max_slots``.
