@@ -349,6 +349,20 @@ class Scenario:
         """
         return _from_dict(self.to_dict(), overrides, self.source, True, self.overrides)
 
+    def __hash__(self) -> int:
+        # The dataclass hash (that of the tuple of the compared fields), computed once:
+        # the caches keyed by scenario hash it on every look-up, and hashing the
+        # sections and tasks again each time costs more than the look-up. The
+        # scenario is immutable (frozen sections, tuples of frozen records), so the
+        # value never goes stale; it is not pickled (string hashes differ between
+        # processes), as no cached value is.
+        h = self.__dict__.get("_hash")
+        if h is None:
+            h = hash(tuple(getattr(self, f.name) for f in dataclasses.fields(self)
+                           if f.compare))
+            object.__setattr__(self, "_hash", h)
+        return int(h)
+
     def __getstate__(self) -> dict[str, Any]:
         # cached_property values (numpy arrays, channel objects) are rebuilt
         # on demand; pickling only the fields keeps joblib transfers small.
