@@ -35,8 +35,6 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-
 from aoi_des.caches import LruCache
 from aoi_des.config.scenario import Scenario
 from aoi_des.engines.chunk import ChunkResult
@@ -46,7 +44,7 @@ from aoi_des.engines.records import OrderInfo
 from aoi_des.engines.vectorized import CompiledPlan, all_success, plan_tilt
 from aoi_des.engines.work import PlanningContext, PlanWork, SamplingBasis, Work
 from aoi_des.errors import SimulationError
-from aoi_des.planning.expected import expected_total_aoi, plan_summary
+from aoi_des.planning.expected import expectation, plan_summary
 from aoi_des.planning.policies import plan as make_plan
 from aoi_des.planning.randomized import RANDOMIZED, OrderCache
 from aoi_des.planning.schedule import Plan
@@ -263,13 +261,10 @@ def _planned(pool: OrderPool, k: int, given: Plan | None = None
     work = PlanWork.of(p, pool.engine, pool.link, pool.policy)
     base = all_success(work.compiled) if pool.link == "mean" else None
     # The totals are the sums of the per-task expectations (as expected_total_aoi sums them).
-    exact_task = expected_total_aoi(p, "exact", per_task=True)
-    approx_task = expected_total_aoi(p, "approx", per_task=True)
+    ex = expectation(p)
     info = OrderInfo(
-        order=k, tasks=tuple(c.task for c in p.cycles),
-        exact=float(np.sum(exact_task)), approx=float(np.sum(approx_task)),
-        exact_task=tuple(float(x) for x in exact_task),
-        approx_task=tuple(float(x) for x in approx_task),
+        order=k, tasks=tuple(c.task for c in p.cycles), exact=ex.exact, approx=ex.approx,
+        exact_task=tuple(ex.exact_task.tolist()), approx_task=tuple(ex.approx_task.tolist()),
         baseline=None if base is None else float(base.total_aoi[0]),
         task_baseline=None if base is None else tuple(float(x) for x in base.task_aoi[0]))
     return _PLANS.put(key, (p, work, info))

@@ -84,6 +84,7 @@ __all__ = [
     "mean_age_s",
     "peak_aoi_sample_path",
     "per_task_expected_total_aoi",
+    "per_task_expected_total_aois",
     "total_aoi_sample_path",
     "total_aoi_sample_paths",
 ]
@@ -744,12 +745,25 @@ def per_task_expected_total_aoi(
     ----------
     .. [1] Zhang et al., eqs. (10)-(11).
     """
-    if method == "exact":
-        func = expected_total_aoi_exact
-    elif method == "approx":
-        func = expected_total_aoi_approx
-    else:
-        raise ArgumentError("method", method, "must be 'exact' or 'approx'")
+    return per_task_expected_total_aois(task, generation, delivery, probability, n_tasks,
+                                        horizon, initial_age, (method,))[0]
+
+
+def per_task_expected_total_aois(
+    task: ArrayLike, generation: ArrayLike, delivery: ArrayLike, probability: ArrayLike,
+    n_tasks: int, horizon: int, initial_age: ArrayLike = 0,
+    methods: tuple[Literal["exact", "approx"], ...] = ("exact", "approx"),
+) -> tuple[FloatArray, ...]:
+    """:func:`per_task_expected_total_aoi` of each of ``methods``, in that order.
+
+    The arguments are checked and the updates grouped by task once for all
+    the methods (a campaign takes both expectations of every plan and of
+    every order of a randomized policy); each method's values are those of
+    :func:`per_task_expected_total_aoi` alone [slots].
+    """
+    for method in methods:
+        if method not in ("exact", "approx"):
+            raise ArgumentError("method", method, "must be 'exact' or 'approx'")
     N = int_scalar("n_tasks", n_tasks, minimum=0)
     T = int_scalar("horizon", horizon, minimum=0)
     k = int_array("task", task)
@@ -767,31 +781,50 @@ def per_task_expected_total_aoi(
     elif a0_arr.shape != (N,):
         raise ArgumentError("initial_age", a0_arr.shape, f"must be a scalar or have shape ({N},)")
     grouped = _grouped_if_valid(k, g, d, a0_arr, N)
-    if grouped is not None:
-        # Every task's updates are valid: the same arithmetic as ``func``
-        # without checking each task's arrays again (a campaign computes this
-        # for every plan and every order of a randomized policy).
-        starts, order = grouped
-        gs, ds, ps = g[order], d[order], p[order]
-        out = np.empty(N)
-        if method == "exact":
-            for n in range(N):
-                i, j = int(starts[n]), int(starts[n + 1])
-                out[n] = _exact_total(gs[i:j], ds[i:j], ps[i:j], T, float(a0_arr[n].item()))
-            return out
-        # The approximation's gains elementwise for all tasks at once (the same
-        # operations as per task), each task's summed over its own slice.
-        a0s = [float(x) for x in a0_arr.tolist()]
-        prev = np.empty(gs.size)
-        prev[1:] = gs[:-1]
-        firsts = starts[:-1][starts[:-1] < starts[1:]]
-        prev[firsts] = [-a0s[n] for n in k[order][firsts].tolist()]
-        gains = ps * (gs - prev) * (T - ds + 1)
-        for n in range(N):
-            i, j = int(starts[n]), int(starts[n + 1])
-            kn = n_delivered(ds[i:j], T)
-            out[n] = float(baseline_total(T, a0s[n]) - np.sum(gains[i:i + kn]))
-        return out
+    if grouped is None:
+        return tuple(_checked_per_task(k, g, d, p, N, T, a0_arr, m) for m in methods)
+    # Every task's updates are valid: the same arithmetic as the one-task
+    # functions without checking each task's arrays again.
+    starts, order = grouped
+    gs, ds, ps = g[order], d[order], p[order]
+    return tuple(_grouped_exact(gs, ds, ps, starts, N, T, a0_arr) if m == "exact"
+                 else _grouped_approx(gs, ds, ps, starts, k[order], N, T, a0_arr)
+                 for m in methods)
+
+
+def _grouped_exact(gs: IntArray, ds: IntArray, ps: FloatArray, starts: IntArray, N: int,
+                   T: int, a0_arr: np.ndarray) -> FloatArray:
+    """:func:`expected_total_aoi_exact` of each task of updates grouped by task."""
+    out = np.empty(N)
+    for n in range(N):
+        i, j = int(starts[n]), int(starts[n + 1])
+        out[n] = _exact_total(gs[i:j], ds[i:j], ps[i:j], T, float(a0_arr[n].item()))
+    return out
+
+
+def _grouped_approx(gs: IntArray, ds: IntArray, ps: FloatArray, starts: IntArray,
+                    ks: IntArray, N: int, T: int, a0_arr: np.ndarray) -> FloatArray:
+    """:func:`expected_total_aoi_approx` of each task of updates grouped by task."""
+    # The approximation's gains elementwise for all tasks at once (the same
+    # operations as per task), each task's summed over its own slice.
+    out = np.empty(N)
+    a0s = [float(x) for x in a0_arr.tolist()]
+    prev = np.empty(gs.size)
+    prev[1:] = gs[:-1]
+    firsts = starts[:-1][starts[:-1] < starts[1:]]
+    prev[firsts] = [-a0s[n] for n in ks[firsts].tolist()]
+    gains = ps * (gs - prev) * (T - ds + 1)
+    for n in range(N):
+        i, j = int(starts[n]), int(starts[n + 1])
+        kn = n_delivered(ds[i:j], T)
+        out[n] = float(baseline_total(T, a0s[n]) - np.sum(gains[i:i + kn]))
+    return out
+
+
+def _checked_per_task(k: IntArray, g: IntArray, d: IntArray, p: FloatArray, N: int, T: int,
+                      a0_arr: np.ndarray, method: str) -> FloatArray:
+    """One method task by task, each task's arguments checked (the first fault named)."""
+    func = expected_total_aoi_exact if method == "exact" else expected_total_aoi_approx
     out = np.empty(N)
     for n in range(N):
         mask = k == n

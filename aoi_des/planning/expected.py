@@ -142,9 +142,17 @@ class Expectation:
 
 
 def expectation(plan: Plan) -> Expectation:
-    """:class:`Expectation` of a plan (:func:`expected_total_aoi`, eqs. (10)-(11))."""
-    exact = expected_total_aoi(plan, "exact", per_task=True)
-    approx = expected_total_aoi(plan, "approx", per_task=True)
+    """:class:`Expectation` of a plan (:func:`expected_total_aoi`, eqs. (10)-(11)).
+
+    Both methods from one reading of the plan's cycles (the values of
+    :func:`expected_total_aoi` with ``per_task=True``).
+    """
+    sc = plan.scenario
+    a = _updates(plan)
+    exact, approx = (np.asarray(x, dtype=float) for x in aoi.per_task_expected_total_aois(
+        a["task"], a["generation_slot"], a["delivery_slot"], a["success_probability"],
+        sc.n_tasks, sc.horizon_slots, initial_age=sc.timing.initial_age_slots,
+        methods=("exact", "approx")))
     # The totals as expected_total_aoi gives them: the sums of the per-task values.
     return Expectation(float(np.sum(exact)), float(np.sum(approx)), exact, approx)
 
