@@ -224,108 +224,112 @@ _NONE = np.int64(-(2**62))  # "no candidate" of a peak (any real candidate is la
 PASS_DRAWS = 2**18
 
 
-def _group_tables(generation: IntArray, delivery: IntArray, horizon: int
-                  ) -> tuple[IntArray, IntArray, IntArray, IntArray, IntArray, NDArray[np.bool_]]:
-    """(A, W, PI, DF, GL, nonzero) of one group (the comment above), over its 256 patterns."""
-    A, W, PI, DF, G = _group_tables_kernel(np.ascontiguousarray(generation, dtype=np.int64),
-                                           np.ascontiguousarray(delivery, dtype=np.int64),
-                                           int(horizon), int(_NONE))
-    return A, W, PI, DF, G, np.arange(256) != 0
-
-
 @kernel
-def _group_tables_kernel(generation: IntArray, delivery: IntArray, T: int, none: int
-                         ) -> tuple[IntArray, IntArray, IntArray, IntArray, IntArray]:
+def _group_tables_kernel(generation: IntArray, delivery: IntArray, starts: IntArray, T: int,
+                         none: int) -> tuple[IntArray, IntArray, IntArray, IntArray, IntArray]:
+    """(A, W, PI, DF, GL) of the groups ``generation[starts[q]:starts[q + 1]]`` (and
+    ``delivery``'s), shape (groups, 256): the comment above, over each group's 256 patterns."""
     # Pattern x's bit j says whether update j of the group succeeded; the
     # first success sets W and DF, later ones add to A and PI against the
     # generation G held before them (integer arithmetic: exact).
-    A = np.zeros(256, dtype=np.int64)
-    W = np.zeros(256, dtype=np.int64)
-    PI = np.full(256, none, dtype=np.int64)
-    DF = np.full(256, none, dtype=np.int64)
-    G = np.zeros(256, dtype=np.int64)
-    for x in range(256):
-        first = True
-        a, w_first, pi, df, held = 0, 0, none, none, 0
-        for j in range(generation.size):
-            if (x >> j) & 1 == 0:
-                continue
-            g, d = generation[j], delivery[j]
-            w = T - d + 1
-            if first:
-                w_first = w
-                a += g * w
-                if d >= 2:  # A(d - 1) is a candidate of the peak (t >= 1)
-                    df = d - 1
-            else:
-                a += (g - held) * w
-                if d >= 2 and d - 1 - held > pi:
-                    pi = d - 1 - held
-            held = g
-            first = False
-        A[x], W[x], PI[x], DF[x], G[x] = a, w_first, pi, df, held
+    n = starts.size - 1
+    A = np.zeros((n, 256), dtype=np.int64)
+    W = np.zeros((n, 256), dtype=np.int64)
+    PI = np.full((n, 256), none, dtype=np.int64)
+    DF = np.full((n, 256), none, dtype=np.int64)
+    G = np.zeros((n, 256), dtype=np.int64)
+    for q in range(n):
+        lo, hi = starts[q], starts[q + 1]
+        for x in range(256):
+            first = True
+            a, w_first, pi, df, held = 0, 0, none, none, 0
+            for j in range(hi - lo):
+                if (x >> j) & 1 == 0:
+                    continue
+                g, d = generation[lo + j], delivery[lo + j]
+                w = T - d + 1
+                if first:
+                    w_first = w
+                    a += g * w
+                    if d >= 2:  # A(d - 1) is a candidate of the peak (t >= 1)
+                        df = d - 1
+                else:
+                    a += (g - held) * w
+                    if d >= 2 and d - 1 - held > pi:
+                        pi = d - 1 - held
+                held = g
+                first = False
+            A[q, x], W[q, x], PI[q, x], DF[q, x], G[q, x] = a, w_first, pi, df, held
     return A, W, PI, DF, G
-
-
-@dataclass(frozen=True)
-class _Group:
-    """A group's tables; for a task's first group, ``G_in = -A(0)`` is folded in."""
-
-    cycles: IntArray
-    total: IntArray   # first group: base - (A + a0 W); later: A
-    weight: IntArray  # W (later groups)
-    peak: IntArray    # first group: max(PI, DF + a0) (max with T - G_out if alone); later: PI
-    first_peak: IntArray  # DF (later groups)
-    freshest: IntArray    # G_out (first group) or GL (later)
-    nonzero: NDArray[np.bool_]
 
 
 @dataclass(frozen=True)
 class _Kernel:
     """What the block kernel needs of a compiled plan (built once per plan and process).
 
-    ``groups[k]`` are task ``k``'s groups with the row of each one's
-    patterns. ``steps`` lists the executed cycles whose outcome counts, in
-    plan order: (cycle, first draw, attempts, p, pattern row, bit value);
-    row -1 for an attempted cycle delivered after T (it counts as
-    successful only).
+    ``tables[:, r]`` are the tables of group (pattern row) ``r``, task ``k``'s
+    groups being rows ``task_rows[k]:task_rows[k + 1]`` in plan order; for a
+    task's first group ``G_in = -A(0)`` is folded in. The five tables are
+
+    * ``total``: first group ``base - (A + a0 W)``, later ones ``A``;
+    * ``weight``: ``W`` (later groups);
+    * ``peak``: first group ``max(PI, DF + a0)`` (and ``T - G_out`` if it is
+      the task's only group), later ones ``PI``;
+    * ``first_peak``: ``DF`` (later groups);
+    * ``freshest``: ``G_out`` (first group: ``-a0`` for no success) or ``GL``.
+
+    The ``step_*`` arrays list the executed cycles whose outcome counts
+    (attempted, with attempts), in plan order: the cycle, its first draw, its
+    attempts, its ``p``, the row of its group's patterns and its bit there;
+    row -1 for a cycle delivered after T (it counts as successful only).
     """
 
-    groups: tuple[tuple[tuple[int, _Group], ...], ...]
-    steps: tuple[tuple[int, int, int, float, int, int], ...]
-    n_groups: int
-    late: bool
+    tables: IntArray        # (5, n_groups, 256)
+    task_rows: IntArray     # (N + 1,)
+    step_cycle: IntArray
+    step_draw: IntArray
+    step_attempts: IntArray
+    step_p: NDArray[np.float64]
+    step_row: IntArray
+    step_bit: IntArray
+
+    @property
+    def n_groups(self) -> int:
+        """Pattern rows (groups of at most 8 updates of one task)."""
+        return int(self.tables.shape[1])
 
 
 def _kernel(cp: CompiledPlan) -> _Kernel:
     T, a0 = cp.horizon, cp.initial_age
     base = T * (T + 1) // 2 + a0 * T
     relevant = relevant_cycles(cp)
-    where = {int(i): (-1, 0) for i in np.flatnonzero(cp.attempted & (cp.attempts >= 1)
-                                                     & ~relevant)}
-    tasks = []
-    row = 0
-    for idx in cp.task_cycles:
-        idx = idx[relevant[idx]]
-        groups = []
-        for a in range(0, idx.size, _GROUP):
-            c = idx[a:a + _GROUP]
-            A, W, PI, DF, GL, nz = _group_tables(cp.generation[c], cp.delivery[c], T)
-            if a == 0:
-                G0 = np.where(nz, GL, -a0)
-                peak0 = np.maximum(PI, DF + a0)
-                if idx.size <= _GROUP:
-                    peak0 = np.maximum(peak0, T - G0)
-                groups.append((row, _Group(c, base - (A + a0 * W), W, peak0, DF, G0, nz)))
-            else:
-                groups.append((row, _Group(c, A, W, PI, DF, GL, nz)))
-            for j, i in enumerate(c.tolist()):
-                where[i] = (row, 1 << j)
-            row += 1
-        tasks.append(tuple(groups))
-    steps = tuple((i, int(cp.draw_start[i]), int(cp.attempts[i]),
-                   float(cp.cycle_probability[i]), *where[i]) for i in sorted(where))
-    return _Kernel(tuple(tasks), steps, row, any(w[0] < 0 for w in where.values()))
+    idx = [i[relevant[i]] for i in cp.task_cycles]
+    sizes = np.array([-(-i.size // _GROUP) for i in idx], dtype=np.int64)
+    task_rows = np.zeros(cp.n_tasks + 1, dtype=np.int64)
+    np.cumsum(sizes, out=task_rows[1:])
+    # The relevant cycles task by task (each task's in plan order), and each group's start.
+    cyc = np.concatenate(idx) if idx else np.zeros(0, dtype=np.int64)
+    starts = np.concatenate([np.arange(0, i.size, _GROUP) + o for i, o in
+                             zip(idx, np.cumsum([0] + [i.size for i in idx])[:-1].tolist(),
+                                 strict=True)] + [np.array([cyc.size])]).astype(np.int64)
+    A, W, PI, DF, GL = _group_tables_kernel(np.ascontiguousarray(cp.generation[cyc]),
+                                            np.ascontiguousarray(cp.delivery[cyc]), starts,
+                                            int(T), int(_NONE))
+    first = task_rows[:-1][sizes > 0]
+    only = task_rows[:-1][sizes == 1]
+    GL[first, 0] = -a0
+    tables = np.stack((A, W, PI, DF, GL))
+    tables[0, first] = base - (A[first] + a0 * W[first])
+    tables[2, first] = np.maximum(PI[first], DF[first] + a0)
+    tables[2, only] = np.maximum(tables[2, only], T - GL[only])
+    row = np.full(cp.task.size, -1, dtype=np.int64)
+    bit = np.zeros(cp.task.size, dtype=np.int64)
+    pos = np.arange(cyc.size) - np.repeat(starts[:-1], np.diff(starts))
+    row[cyc] = np.repeat(np.arange(starts.size - 1), np.diff(starts))
+    bit[cyc] = np.left_shift(1, pos)
+    step = np.flatnonzero(cp.attempted & (cp.attempts >= 1))
+    return _Kernel(tables, task_rows, step, cp.draw_start[step], cp.attempts[step],
+                   cp.cycle_probability[step], row[step], bit[step])
 
 
 class _Out(NamedTuple):
@@ -357,30 +361,6 @@ class _Out(NamedTuple):
                     self.log_weight[cols])
 
 
-def _aoi_from_patterns(cp: CompiledPlan, kern: _Kernel, P: NDArray[np.uint8],
-                       task_aoi: IntArray, peak: IntArray) -> None:
-    """Per-task total and peak AoI from the patterns ``P`` (one row per group), in place."""
-    T, a0 = cp.horizon, cp.initial_age
-    for k, groups in enumerate(kern.groups):
-        if not groups:
-            task_aoi[k] = T * (T + 1) // 2 + a0 * T
-            peak[k] = T + a0
-            continue
-        row, g0 = groups[0]
-        # mode="clip": no bounds check (a pattern is a valid index), no buffering.
-        np.take(g0.total, P[row], out=task_aoi[k], mode="clip")
-        if len(groups) == 1:
-            np.take(g0.peak, P[row], out=peak[k], mode="clip")
-            continue
-        pk, G = g0.peak[P[row]], g0.freshest[P[row]]
-        for row, grp in groups[1:]:
-            x = P[row]
-            task_aoi[k] -= grp.total[x] - G * grp.weight[x]
-            np.maximum(pk, np.maximum(grp.peak[x], grp.first_peak[x] - G), out=pk)
-            G = np.where(grp.nonzero[x], grp.freshest[x], G)
-        np.maximum(pk, T - G, out=peak[k])
-
-
 def _block_totals(cp: CompiledPlan, kern: _Kernel, D: NDArray[np.float64], tilt: Tilt | None,
                   out: _Out) -> None:
     """The kernel on uniforms ``D`` of shape (m, n, W): row ``i`` of ``D[b]`` holds draw
@@ -394,53 +374,96 @@ def _block_totals(cp: CompiledPlan, kern: _Kernel, D: NDArray[np.float64], tilt:
     engine sums it.
     """
     task_aoi, peak, total, successful, delivered, _, log_w = out
-    m, _, W = D.shape
-    # Row r: the patterns of group r. Every group's first cycle (bit 1)
-    # comes first in plan order and writes its row whole.
-    P = np.empty((kern.n_groups, m * W), dtype=np.uint8)
-    late = np.zeros(m * W, dtype=np.int64) if kern.late else None
-    s = np.empty((m, W), dtype=bool)
-    s8 = s.reshape(-1).view(np.uint8)
-    tmp = np.empty(m * W, dtype=np.uint8)
+    k = kern
     if tilt is None:
-        low = np.empty((m, W))
-        for _, a, k, p, row, bit in kern.steps:
-            if k == 1:
-                np.less(D[:, a], p, out=s)
+        none = np.zeros(0)
+        _totals_kernel(D, True, none, none, none, k.step_cycle, k.step_draw, k.step_attempts,
+                       k.step_p, k.step_row, k.step_bit, k.tables, k.task_rows, cp.horizon,
+                       cp.initial_age, task_aoi, peak, total, successful, delivered, log_w)
+    else:
+        _totals_kernel(D, False, tilt.tilted, tilt.log_lr_fail, tilt.log_lr_success,
+                       k.step_cycle, k.step_draw, k.step_attempts, k.step_p, k.step_row,
+                       k.step_bit, k.tables, k.task_rows, cp.horizon, cp.initial_age,
+                       task_aoi, peak, total, successful, delivered, log_w)
+
+
+@kernel
+def _totals_kernel(D: NDArray[np.float64], naive: bool, tilted: NDArray[np.float64],
+                   log_fail: NDArray[np.float64], log_success: NDArray[np.float64],
+                   step_cycle: IntArray, step_draw: IntArray, step_attempts: IntArray,
+                   step_p: NDArray[np.float64], step_row: IntArray, step_bit: IntArray,
+                   tables: IntArray, task_rows: IntArray, T: int, a0: int,
+                   task_aoi: IntArray, peak: IntArray, total: IntArray, successful: IntArray,
+                   delivered: IntArray, log_w: NDArray[np.float64]) -> None:
+    # One replication at a time: its outcome patterns (one 8-bit pattern per
+    # group), then each task's total and peak from its groups' tables
+    # (integer arithmetic: exact), and the log-weight summed cycle by cycle in
+    # plan order (the SimPy engine's order of the same IEEE additions).
+    m, _, W = D.shape
+    n_rows = tables.shape[1]
+    pat = np.zeros(n_rows, dtype=np.int64)
+    base = T * (T + 1) // 2 + a0 * T
+    for b in range(m):
+        for w in range(W):
+            r = b * W + w
+            pat[:] = 0
+            late = 0
+            if naive:
+                for s in range(step_cycle.size):
+                    a = step_draw[s]
+                    low = D[b, a, w]
+                    for j in range(1, step_attempts[s]):
+                        if D[b, a + j, w] < low:
+                            low = D[b, a + j, w]
+                    if low < step_p[s]:
+                        if step_row[s] < 0:
+                            late += 1
+                        else:
+                            pat[step_row[s]] |= step_bit[s]
             else:
-                np.minimum.reduce(D[:, a:a + k], axis=1, out=low)
-                np.less(low, p, out=s)
-            _record(row, bit, s8, P, late, tmp)
-    else:
-        log_w[:] = 0.0
-        lw = log_w.reshape(m, W)
-        for i in range(tilt.n_cycles):
-            np.less(D[:, i], tilt.tilted[i], out=s)
-            lw += np.where(s, tilt.log_lr_fail[i], tilt.log_lr_success[i])
-        for i, _, _, _, row, bit in kern.steps:
-            np.greater_equal(D[:, i], tilt.tilted[i], out=s)
-            _record(row, bit, s8, P, late, tmp)
-    _aoi_from_patterns(cp, kern, P, task_aoi, peak)
-    np.sum(np.bitwise_count(P), axis=0, dtype=np.int64, out=delivered)
-    # Summed here, while the pass's results are in cache.
-    np.sum(task_aoi, axis=0, out=total)
-    if late is None:
-        np.copyto(successful, delivered)
-    else:
-        np.add(delivered, late, out=successful)
-
-
-def _record(row: int, bit: int, success: NDArray[np.uint8], P: NDArray[np.uint8],
-            late: IntArray | None, tmp: NDArray[np.uint8]) -> None:
-    """Set the cycle's bit in its group's patterns where it succeeded (or count it late)."""
-    if row < 0:
-        assert late is not None
-        late += success
-    elif bit == 1:
-        P[row] = success
-    else:
-        np.multiply(success, np.uint8(bit), out=tmp)
-        P[row] |= tmp
+                lw = 0.0
+                for i in range(tilted.size):
+                    if D[b, i, w] < tilted[i]:
+                        lw += log_fail[i]
+                    else:
+                        lw += log_success[i]
+                log_w[r] = lw
+                for s in range(step_cycle.size):
+                    i = step_cycle[s]
+                    if D[b, i, w] >= tilted[i]:
+                        if step_row[s] < 0:
+                            late += 1
+                        else:
+                            pat[step_row[s]] |= step_bit[s]
+            tot = 0
+            for k in range(task_rows.size - 1):
+                r0, r1 = task_rows[k], task_rows[k + 1]
+                if r0 == r1:
+                    ta, pk = base, T + a0
+                else:
+                    x = pat[r0]
+                    ta, pk = tables[0, r0, x], tables[2, r0, x]
+                    if r1 - r0 > 1:
+                        G = tables[4, r0, x]
+                        for g in range(r0 + 1, r1):
+                            x = pat[g]
+                            ta -= tables[0, g, x] - G * tables[1, g, x]
+                            pk = max(pk, max(tables[2, g, x], tables[3, g, x] - G))
+                            if x != 0:
+                                G = tables[4, g, x]
+                        pk = max(pk, T - G)
+                task_aoi[k, r] = ta
+                peak[k, r] = pk
+                tot += ta
+            total[r] = tot
+            n_ok = 0
+            for g in range(n_rows):
+                x = pat[g]
+                while x:
+                    x &= x - 1
+                    n_ok += 1
+            delivered[r] = n_ok
+            successful[r] = n_ok + late
 
 
 def _totals(cp: CompiledPlan, out: _Out, tilted: bool) -> BlockTotals:
@@ -518,7 +541,7 @@ def simulate_replications(compiled: CompiledPlan, seed: int, start: int, stop: i
     The uniforms are drawn block by block (:func:`aoi_des.engines.streams.fill_blocks`,
     ``max(1, PASS_DRAWS // (n B))`` blocks per pass) and go through the kernel
     while they are in cache. Blocks that the range covers in part are drawn
-    whole and only their covered replications kept, so the rows do not
+    whole and only their covered replications simulated, so the rows do not
     depend on where the range starts or stops.
 
     Parameters
@@ -540,17 +563,26 @@ def simulate_replications(compiled: CompiledPlan, seed: int, start: int, stop: i
     n = cp.n_draws if tilt is None else tilt.n_cycles
     first = start // B
     last = -(-stop // B) if stop > start else first
-    # Results over the whole blocks; the range's part of them is returned.
-    out = _Out.empty(cp.n_tasks, (last - first) * B)
+    out = _Out.empty(cp.n_tasks, stop - start)
     per_pass = max(1, PASS_DRAWS // max(1, n * B))
     buf = np.empty((min(per_pass, last - first), n, B))
     for b in range(first, last, per_pass):
         D = buf[:min(per_pass, last - b)]
         streams.fill_blocks(seed, b, D)
-        cols = slice((b - first) * B, (b - first + D.shape[0]) * B)
-        _block_totals(cp, cp.kernel, D, tilt, out.part(cols))
-    part = slice(start - first * B, stop - first * B)
-    return _totals(cp, out.part(part), tilt is not None)
+        # The kernel runs on the range's replications only (a pool's order runs
+        # 50 of a block's 1024): the pass's first and last blocks in part, the
+        # whole ones between them as one slab.
+        lo, hi = max(start, b * B), min(stop, (b + D.shape[0]) * B)
+        j0, j1 = lo // B - b, (hi - 1) // B - b
+        c0, c1 = lo - (b + j0) * B, hi - (b + j1) * B
+        pieces = [(j0, j0 + 1, c0, c1)] if j0 == j1 else \
+            [(j0, j0 + 1, c0, B), (j0 + 1, j1, 0, B), (j1, j1 + 1, 0, c1)]
+        for a, e, u, v in pieces:
+            if e > a:
+                o = (b + a) * B + u - start
+                _block_totals(cp, cp.kernel, D[a:e, :, u:v], tilt,
+                              out.part(slice(o, o + (e - a) * (v - u))))
+    return _totals(cp, out, tilt is not None)
 
 
 def plan_tilt(compiled: CompiledPlan, target: float = DEFAULT_TARGET) -> Tilt:
