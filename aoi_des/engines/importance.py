@@ -199,11 +199,16 @@ def _factor(q: NDArray[np.float64], target: float, cap: float) -> float:
     if cap * q.size <= target:
         return cap / float(q.min())
     lo, hi = 0.0, math.log(cap / float(q.min()))
+    # The sum of each step into one buffer (the same products, minima and
+    # pairwise sum as np.minimum(cap, c * q).sum(), without new arrays).
+    buf = np.empty_like(q)
     for _ in range(200):
         mid = 0.5 * (lo + hi)
         if not lo < mid < hi:
             break  # the bracket is two neighbouring floats: no further step changes it
-        if float(np.minimum(cap, math.exp(mid) * q).sum()) < target:
+        np.multiply(q, math.exp(mid), out=buf)
+        np.minimum(buf, cap, out=buf)
+        if float(np.add.reduce(buf)) < target:
             lo = mid
         else:
             hi = mid
