@@ -300,36 +300,83 @@ class _Kernel:
 
 
 def _kernel(cp: CompiledPlan) -> _Kernel:
-    T, a0 = cp.horizon, cp.initial_age
+    return _Kernel(*_kernel_arrays(cp.task, cp.generation, cp.delivery, cp.attempts,
+                                   cp.draw_start, cp.cycle_probability, cp.n_tasks,
+                                   cp.horizon, cp.initial_age, int(_NONE)))
+
+
+@kernel
+def _kernel_arrays(task: IntArray, generation: IntArray, delivery: IntArray, attempts: IntArray,
+                   draw_start: IntArray, probability: NDArray[np.float64], n_tasks: int,
+                   T: int, a0: int, none: int) -> tuple[Any, ...]:
+    """The arrays of :class:`_Kernel`, in its field order, from a compiled plan's."""
+    n = task.size
+    # Relevant cycles (with attempts, delivered by T), counted per task.
+    count = np.zeros(n_tasks, dtype=np.int64)
+    for i in range(n):
+        if attempts[i] >= 1 and delivery[i] <= T:
+            count[task[i]] += 1
+    task_rows = np.zeros(n_tasks + 1, dtype=np.int64)
+    offset = np.zeros(n_tasks + 1, dtype=np.int64)
+    for k in range(n_tasks):
+        task_rows[k + 1] = task_rows[k] + (count[k] + _GROUP - 1) // _GROUP
+        offset[k + 1] = offset[k] + count[k]
+    # The relevant cycles task by task (each task's in plan order): group r is
+    # cycles starts[r]..starts[r + 1] - 1 of that order, bit j of its patterns
+    # its j-th cycle.
+    n_rows = task_rows[n_tasks]
+    cyc = np.empty(offset[n_tasks], dtype=np.int64)
+    seen = np.zeros(n_tasks, dtype=np.int64)
+    row = np.full(n, -1, dtype=np.int64)
+    bit = np.zeros(n, dtype=np.int64)
+    for i in range(n):
+        if attempts[i] >= 1 and delivery[i] <= T:
+            k = task[i]
+            j = seen[k]
+            cyc[offset[k] + j] = i
+            row[i] = task_rows[k] + j // _GROUP
+            bit[i] = 1 << (j % _GROUP)
+            seen[k] = j + 1
+    starts = np.empty(n_rows + 1, dtype=np.int64)
+    for k in range(n_tasks):
+        for r in range(task_rows[k], task_rows[k + 1]):
+            starts[r] = offset[k] + (r - task_rows[k]) * _GROUP
+    starts[n_rows] = offset[n_tasks]
+    A, W, PI, DF, GL = _group_tables_kernel(generation[cyc], delivery[cyc], starts, T, none)
+    # A task's first group folds in G_in = -a0 (the _Kernel docstring).
     base = T * (T + 1) // 2 + a0 * T
-    relevant = relevant_cycles(cp)
-    idx = [i[relevant[i]] for i in cp.task_cycles]
-    sizes = np.array([-(-i.size // _GROUP) for i in idx], dtype=np.int64)
-    task_rows = np.zeros(cp.n_tasks + 1, dtype=np.int64)
-    np.cumsum(sizes, out=task_rows[1:])
-    # The relevant cycles task by task (each task's in plan order), and each group's start.
-    cyc = np.concatenate(idx) if idx else np.zeros(0, dtype=np.int64)
-    starts = np.concatenate([np.arange(0, i.size, _GROUP) + o for i, o in
-                             zip(idx, np.cumsum([0] + [i.size for i in idx])[:-1].tolist(),
-                                 strict=True)] + [np.array([cyc.size])]).astype(np.int64)
-    A, W, PI, DF, GL = _group_tables_kernel(np.ascontiguousarray(cp.generation[cyc]),
-                                            np.ascontiguousarray(cp.delivery[cyc]), starts,
-                                            int(T), int(_NONE))
-    first = task_rows[:-1][sizes > 0]
-    only = task_rows[:-1][sizes == 1]
-    GL[first, 0] = -a0
-    tables = np.stack((A, W, PI, DF, GL))
-    tables[0, first] = base - (A[first] + a0 * W[first])
-    tables[2, first] = np.maximum(PI[first], DF[first] + a0)
-    tables[2, only] = np.maximum(tables[2, only], T - GL[only])
-    row = np.full(cp.task.size, -1, dtype=np.int64)
-    bit = np.zeros(cp.task.size, dtype=np.int64)
-    pos = np.arange(cyc.size) - np.repeat(starts[:-1], np.diff(starts))
-    row[cyc] = np.repeat(np.arange(starts.size - 1), np.diff(starts))
-    bit[cyc] = np.left_shift(1, pos)
-    step = np.flatnonzero(cp.attempted & (cp.attempts >= 1))
-    return _Kernel(tables, task_rows, step, cp.draw_start[step], cp.attempts[step],
-                   cp.cycle_probability[step], row[step], bit[step])
+    tables = np.empty((5, n_rows, 256), dtype=np.int64)
+    for k in range(n_tasks):
+        r0, r1 = task_rows[k], task_rows[k + 1]
+        for r in range(r0, r1):
+            for x in range(256):
+                tables[1, r, x] = W[r, x]
+                tables[3, r, x] = DF[r, x]
+                if r == r0:
+                    g_out = GL[r, x] if x != 0 else -a0
+                    pk = max(PI[r, x], DF[r, x] + a0)
+                    if r1 - r0 == 1:
+                        pk = max(pk, T - g_out)
+                    tables[0, r, x] = base - (A[r, x] + a0 * W[r, x])
+                    tables[2, r, x] = pk
+                    tables[4, r, x] = g_out
+                else:
+                    tables[0, r, x] = A[r, x]
+                    tables[2, r, x] = PI[r, x]
+                    tables[4, r, x] = GL[r, x]
+    # The steps: executed cycles attempted by T with attempts, in plan order.
+    n_steps = 0
+    for i in range(n):
+        if generation[i] <= T and attempts[i] >= 1:
+            n_steps += 1
+    step = np.empty(n_steps, dtype=np.int64)
+    s = 0
+    for i in range(n):
+        if generation[i] <= T and attempts[i] >= 1:
+            step[s] = i
+            s += 1
+    return (tables, task_rows, step, draw_start[step], attempts[step], probability[step],
+            row[step], bit[step])
 
 
 class _Out(NamedTuple):
