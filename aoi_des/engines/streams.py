@@ -69,7 +69,7 @@ from aoi_des.errors import SimulationError
 
 __all__ = ["BLOCK_SIZE", "CHANNEL_STREAM", "SENSING_STREAM", "SensingStream", "UniformStream",
            "block_generator", "block_uniforms", "channel_stream", "fill_blocks",
-           "replication_streams", "sensing_stream", "sensing_uniforms"]
+           "replication_streams", "sensing_stream", "sensing_uniforms", "shared_block_uniforms"]
 
 SENSING_STREAM = 0
 """Last ``spawn_key`` element of the sensing streams (of a block)."""
@@ -188,6 +188,23 @@ class _Block:
 def _block(seed: int, block: int) -> _Block:
     # A pure function of (seed, block), so sharing it changes no number.
     return _Block(seed, block)
+
+
+def shared_block_uniforms(seed: int, block: int, n: int) -> NDArray[np.float64]:
+    """``block_uniforms(seed, block, n)`` read from the process's kept copy of the block.
+
+    The block is drawn once (as far as its readers need, :class:`_Block`) and
+    shared by its readers: the vectorized engine's chunks that cover a block
+    in part (a randomized policy's orders run 50 of its replications each)
+    and the SimPy engine's streams. The array is the kept one: read only.
+
+    Returns
+    -------
+    ndarray of float64, shape (n, BLOCK_SIZE)
+    """
+    b = _block(int(seed), int(block))
+    b.ensure(n)
+    return b.rows[:n]
 
 
 class SensingStream:

@@ -612,10 +612,16 @@ def simulate_replications(compiled: CompiledPlan, seed: int, start: int, stop: i
     last = -(-stop // B) if stop > start else first
     out = _Out.empty(cp.n_tasks, stop - start)
     per_pass = max(1, PASS_DRAWS // max(1, n * B))
-    buf = np.empty((min(per_pass, last - first), n, B))
+    # A range inside one block, which it covers in part (a pool's order), reads the
+    # process's kept copy of the block: the orders of one block share its draws.
+    shared = last - first == 1 and stop - start < B
+    buf = None if shared else np.empty((min(per_pass, last - first), n, B))
     for b in range(first, last, per_pass):
-        D = buf[:min(per_pass, last - b)]
-        streams.fill_blocks(seed, b, D)
+        if buf is None:
+            D = streams.shared_block_uniforms(seed, b, n)[None]
+        else:
+            D = buf[:min(per_pass, last - b)]
+            streams.fill_blocks(seed, b, D)
         # The kernel runs on the range's replications only (a pool's order runs
         # 50 of a block's 1024): the pass's first and last blocks in part, the
         # whole ones between them as one slab.
