@@ -442,58 +442,73 @@ def _totals_kernel(D: NDArray[np.float64], naive: bool, tilted: NDArray[np.float
                    tables: IntArray, task_rows: IntArray, T: int, a0: int,
                    task_aoi: IntArray, peak: IntArray, total: IntArray, successful: IntArray,
                    delivered: IntArray, log_w: NDArray[np.float64]) -> None:
-    # One replication at a time: its outcome patterns (one 8-bit pattern per
-    # group), then each task's total and peak from its groups' tables
-    # (integer arithmetic: exact), and the log-weight summed cycle by cycle in
-    # plan order (the SimPy engine's order of the same IEEE additions).
+    # Block by block: first the outcome patterns of its W replications (one
+    # 8-bit pattern per group) and their log-weights, cycle by cycle over
+    # contiguous rows of uniforms, each log-weight summed in plan order (the
+    # SimPy engine's order of the same IEEE additions); then each
+    # replication's task totals and peaks from its groups' tables (integer
+    # arithmetic: exact).
     m, _, W = D.shape
     n_rows = tables.shape[1]
-    pat = np.zeros(n_rows, dtype=np.int64)
+    pat = np.empty((n_rows, W), dtype=np.uint8)
+    late = np.empty(W, dtype=np.int64)
+    ok = np.empty(W, dtype=np.int64)
+    lw = np.empty(W)
+    any_ = np.empty(W, dtype=np.uint8)
     base = T * (T + 1) // 2 + a0 * T
     for b in range(m):
+        pat[:] = 0
+        late[:] = 0
+        ok[:] = 0
+        if naive:
+            for s in range(step_cycle.size):
+                # The update succeeds iff one of its attempts' uniforms is below p
+                # (iff their minimum is).
+                a, p, row, bit = step_draw[s], step_p[s], step_row[s], step_bit[s]
+                for w in range(W):
+                    any_[w] = D[b, a, w] < p
+                for j in range(a + 1, a + step_attempts[s]):
+                    for w in range(W):
+                        any_[w] |= D[b, j, w] < p
+                if row < 0:
+                    for w in range(W):
+                        late[w] += any_[w]
+                else:
+                    for w in range(W):
+                        pat[row, w] += bit * any_[w]
+                        ok[w] += any_[w]
+        else:
+            lw[:] = 0.0
+            for i in range(tilted.size):
+                q, lf, ls = tilted[i], log_fail[i], log_success[i]
+                for w in range(W):
+                    lw[w] += lf if D[b, i, w] < q else ls
+            for s in range(step_cycle.size):
+                i, row, bit = step_cycle[s], step_row[s], step_bit[s]
+                q = tilted[i]
+                if row < 0:
+                    for w in range(W):
+                        late[w] += D[b, i, w] >= q
+                else:
+                    for w in range(W):
+                        hit = D[b, i, w] >= q
+                        pat[row, w] += bit * hit
+                        ok[w] += hit
         for w in range(W):
             r = b * W + w
-            pat[:] = 0
-            late = 0
-            if naive:
-                for s in range(step_cycle.size):
-                    a = step_draw[s]
-                    low = D[b, a, w]
-                    for j in range(1, step_attempts[s]):
-                        if D[b, a + j, w] < low:
-                            low = D[b, a + j, w]
-                    if low < step_p[s]:
-                        if step_row[s] < 0:
-                            late += 1
-                        else:
-                            pat[step_row[s]] |= step_bit[s]
-            else:
-                lw = 0.0
-                for i in range(tilted.size):
-                    if D[b, i, w] < tilted[i]:
-                        lw += log_fail[i]
-                    else:
-                        lw += log_success[i]
-                log_w[r] = lw
-                for s in range(step_cycle.size):
-                    i = step_cycle[s]
-                    if D[b, i, w] >= tilted[i]:
-                        if step_row[s] < 0:
-                            late += 1
-                        else:
-                            pat[step_row[s]] |= step_bit[s]
+            log_w[r] = 0.0 if naive else lw[w]
             tot = 0
             for k in range(task_rows.size - 1):
                 r0, r1 = task_rows[k], task_rows[k + 1]
                 if r0 == r1:
                     ta, pk = base, T + a0
                 else:
-                    x = pat[r0]
+                    x = pat[r0, w]
                     ta, pk = tables[0, r0, x], tables[2, r0, x]
                     if r1 - r0 > 1:
                         G = tables[4, r0, x]
                         for g in range(r0 + 1, r1):
-                            x = pat[g]
+                            x = pat[g, w]
                             ta -= tables[0, g, x] - G * tables[1, g, x]
                             pk = max(pk, max(tables[2, g, x], tables[3, g, x] - G))
                             if x != 0:
@@ -503,14 +518,8 @@ def _totals_kernel(D: NDArray[np.float64], naive: bool, tilted: NDArray[np.float
                 peak[k, r] = pk
                 tot += ta
             total[r] = tot
-            n_ok = 0
-            for g in range(n_rows):
-                x = pat[g]
-                while x:
-                    x &= x - 1
-                    n_ok += 1
-            delivered[r] = n_ok
-            successful[r] = n_ok + late
+            delivered[r] = ok[w]
+            successful[r] = ok[w] + late[w]
 
 
 def _totals(cp: CompiledPlan, out: _Out, tilted: bool) -> BlockTotals:
