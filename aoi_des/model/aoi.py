@@ -551,7 +551,11 @@ def _exact_total(g: IntArray, d: IntArray, p: FloatArray, T: int, a0: float) -> 
     # Python floats and ints: the same IEEE operations, in the same order, as
     # numpy's scalars, without their per-operation cost.
     k = n_delivered(d, T)
-    gl, dl, pl = g[:k].tolist(), d[:k].tolist(), p[:k].tolist()
+    return _exact_sum(g[:k].tolist(), d[:k].tolist(), p[:k].tolist(), T, a0)
+
+
+def _exact_sum(gl: list[int], dl: list[int], pl: list[float], T: int, a0: float) -> float:
+    """:func:`_exact_total` of the updates delivered by ``T``, as Python lists."""
     eg = -a0
     total = baseline_total(T, a0)
     for gi, di, pi in zip(gl, dl, pl, strict=True):
@@ -787,37 +791,42 @@ def per_task_expected_total_aois(
     # functions without checking each task's arrays again.
     starts, order = grouped
     gs, ds, ps = g[order], d[order], p[order]
-    return tuple(_grouped_exact(gs, ds, ps, starts, N, T, a0_arr) if m == "exact"
-                 else _grouped_approx(gs, ds, ps, starts, k[order], N, T, a0_arr)
+    # Each task's updates delivered by T lead its slice (deliveries in order): their count.
+    held = np.zeros(gs.size + 1, dtype=np.int64)
+    np.cumsum(ds <= T, out=held[1:])
+    lo = starts[:-1].tolist()
+    kn = (held[starts[1:]] - held[starts[:-1]]).tolist()
+    a0s = [float(x) for x in a0_arr.tolist()]
+    return tuple(_grouped_exact(gs, ds, ps, lo, kn, T, a0s) if m == "exact"
+                 else _grouped_approx(gs, ds, ps, starts, k[order], lo, kn, T, a0s)
                  for m in methods)
 
 
-def _grouped_exact(gs: IntArray, ds: IntArray, ps: FloatArray, starts: IntArray, N: int,
-                   T: int, a0_arr: np.ndarray) -> FloatArray:
-    """:func:`expected_total_aoi_exact` of each task of updates grouped by task."""
-    out = np.empty(N)
-    for n in range(N):
-        i, j = int(starts[n]), int(starts[n + 1])
-        out[n] = _exact_total(gs[i:j], ds[i:j], ps[i:j], T, float(a0_arr[n].item()))
+def _grouped_exact(gs: IntArray, ds: IntArray, ps: FloatArray, lo: list[int], kn: list[int],
+                   T: int, a0s: list[float]) -> FloatArray:
+    """:func:`expected_total_aoi_exact` of each task of updates grouped by task
+    (task ``n``'s delivered ones: ``lo[n]..lo[n] + kn[n] - 1``)."""
+    gl, dl, pl = gs.tolist(), ds.tolist(), ps.tolist()
+    out = np.empty(len(a0s))
+    for n, (i, m) in enumerate(zip(lo, kn, strict=True)):
+        out[n] = _exact_sum(gl[i:i + m], dl[i:i + m], pl[i:i + m], T, a0s[n])
     return out
 
 
 def _grouped_approx(gs: IntArray, ds: IntArray, ps: FloatArray, starts: IntArray,
-                    ks: IntArray, N: int, T: int, a0_arr: np.ndarray) -> FloatArray:
+                    ks: IntArray, lo: list[int], kn: list[int], T: int, a0s: list[float]
+                    ) -> FloatArray:
     """:func:`expected_total_aoi_approx` of each task of updates grouped by task."""
     # The approximation's gains elementwise for all tasks at once (the same
     # operations as per task), each task's summed over its own slice.
-    out = np.empty(N)
-    a0s = [float(x) for x in a0_arr.tolist()]
+    out = np.empty(len(a0s))
     prev = np.empty(gs.size)
     prev[1:] = gs[:-1]
     firsts = starts[:-1][starts[:-1] < starts[1:]]
     prev[firsts] = [-a0s[n] for n in ks[firsts].tolist()]
     gains = ps * (gs - prev) * (T - ds + 1)
-    for n in range(N):
-        i, j = int(starts[n]), int(starts[n + 1])
-        kn = n_delivered(ds[i:j], T)
-        out[n] = float(baseline_total(T, a0s[n]) - np.sum(gains[i:i + kn]))
+    for n, (i, m) in enumerate(zip(lo, kn, strict=True)):
+        out[n] = float(baseline_total(T, a0s[n]) - np.sum(gains[i:i + m]))
     return out
 
 
