@@ -422,16 +422,12 @@ def _block_totals(cp: CompiledPlan, kern: _Kernel, D: NDArray[np.float64], tilt:
     """
     task_aoi, peak, total, successful, delivered, _, log_w = out
     k = kern
-    if tilt is None:
-        none = np.zeros(0)
-        _totals_kernel(D, True, none, none, none, k.step_cycle, k.step_draw, k.step_attempts,
-                       k.step_p, k.step_row, k.step_bit, k.tables, k.task_rows, cp.horizon,
-                       cp.initial_age, task_aoi, peak, total, successful, delivered, log_w)
-    else:
-        _totals_kernel(D, False, tilt.tilted, tilt.log_lr_fail, tilt.log_lr_success,
-                       k.step_cycle, k.step_draw, k.step_attempts, k.step_p, k.step_row,
-                       k.step_bit, k.tables, k.task_rows, cp.horizon, cp.initial_age,
-                       task_aoi, peak, total, successful, delivered, log_w)
+    none = np.zeros(0)
+    q, lf, ls = (none, none, none) if tilt is None else \
+        (tilt.tilted, tilt.log_lr_fail, tilt.log_lr_success)
+    _totals_kernel(D, tilt is None, q, lf, ls, k.step_cycle, k.step_draw, k.step_attempts,
+                   k.step_p, k.step_row, k.step_bit, k.tables, k.task_rows, cp.horizon,
+                   cp.initial_age, task_aoi, peak, total, successful, delivered, log_w)
 
 
 @kernel
