@@ -424,6 +424,17 @@ def test_digest_is_the_sha256_of_the_canonical_json_of_to_dict(paper: Scenario) 
     assert paper.with_overrides({"sensing.p_th": 0.999}).digest() != paper.digest()
 
 
+def test_hash_is_the_fields_hash_computed_once(paper: Scenario) -> None:
+    # The dataclass hash (of the compared fields), kept after the first call and not
+    # pickled: string hashes differ between processes.
+    fields = tuple(getattr(paper, f.name) for f in dataclasses.fields(paper) if f.compare)
+    assert hash(paper) == hash(fields) == hash(paper)
+    back = pickle.loads(pickle.dumps(paper))
+    assert "_hash" not in back.__dict__ and hash(back) == hash(paper) and back == paper
+    other = paper.with_overrides({"sensing.p_th": 0.999})
+    assert other != paper and {paper: 1, other: 2}[other] == 2
+
+
 def test_metadata_survives_pickling(paper: Scenario) -> None:
     sc = paper.with_overrides({"sensing.p_th": 0.999})
     back = pickle.loads(pickle.dumps(sc))

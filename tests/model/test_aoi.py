@@ -343,6 +343,22 @@ def test_per_task_matches_single_task(method):
     assert scalar_a0[1] == pytest.approx(78.0)
 
 
+def test_both_methods_at_once_are_each_method_alone():
+    # One check and one grouping for both methods: the same bits as each alone,
+    # with a horizon that cuts some tasks' deliveries and a fractional a0.
+    rng = np.random.default_rng(7)
+    for n_tasks, n, T in [(1, 0, 5), (3, 12, 40), (5, 30, 60), (4, 25, 500)]:
+        task = rng.integers(0, n_tasks, n)
+        g = np.sort(rng.integers(0, 50, n))
+        d = g + 3
+        p = rng.uniform(0.0, 1.0, n)
+        a0 = rng.uniform(0.0, 5.0, n_tasks)
+        exact, approx = aoi.per_task_expected_total_aois(task, g, d, p, n_tasks, T, a0)
+        for method, got in (("exact", exact), ("approx", approx)):
+            alone = aoi.per_task_expected_total_aoi(task, g, d, p, n_tasks, T, a0, method=method)
+            assert got.tobytes() == alone.tobytes()
+
+
 # --------------------------------------------------------------------------- #
 # Closed-form theory: periodic updates
 # --------------------------------------------------------------------------- #
