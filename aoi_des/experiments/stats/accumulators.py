@@ -293,11 +293,12 @@ class Quantity:
             else self.moments.merge(other.moments)
         orders = None
         if self.orders is not None and other.orders is not None:
-            orders = {k: list(v) for k, v in self.orders.items()}
+            # A new dict sharing the unchanged orders' pairs (a pool's pair is never
+            # changed in place): a merge costs the other's orders, not all of them.
+            orders = dict(self.orders)
             for k, (c, s) in other.orders.items():
-                have = orders.setdefault(k, [0, 0])
-                have[0] += c
-                have[1] += s
+                a, b = orders.get(k, (0, 0))
+                orders[k] = [a + c, b + s]
         events = None if self.events is None or other.events is None \
             else self.events + other.events
         return Quantity(self.n + other.n, moments, orders, self.shift, events,
