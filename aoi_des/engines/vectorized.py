@@ -224,108 +224,159 @@ _NONE = np.int64(-(2**62))  # "no candidate" of a peak (any real candidate is la
 PASS_DRAWS = 2**18
 
 
-def _group_tables(generation: IntArray, delivery: IntArray, horizon: int
-                  ) -> tuple[IntArray, IntArray, IntArray, IntArray, IntArray, NDArray[np.bool_]]:
-    """(A, W, PI, DF, GL, nonzero) of one group (the comment above), over its 256 patterns."""
-    A, W, PI, DF, G = _group_tables_kernel(np.ascontiguousarray(generation, dtype=np.int64),
-                                           np.ascontiguousarray(delivery, dtype=np.int64),
-                                           int(horizon), int(_NONE))
-    return A, W, PI, DF, G, np.arange(256) != 0
-
-
 @kernel
-def _group_tables_kernel(generation: IntArray, delivery: IntArray, T: int, none: int
-                         ) -> tuple[IntArray, IntArray, IntArray, IntArray, IntArray]:
+def _group_tables_kernel(generation: IntArray, delivery: IntArray, starts: IntArray, T: int,
+                         none: int) -> tuple[IntArray, IntArray, IntArray, IntArray, IntArray]:
+    """(A, W, PI, DF, GL) of the groups ``generation[starts[q]:starts[q + 1]]`` (and
+    ``delivery``'s), shape (groups, 256): the comment above, over each group's 256 patterns."""
     # Pattern x's bit j says whether update j of the group succeeded; the
     # first success sets W and DF, later ones add to A and PI against the
     # generation G held before them (integer arithmetic: exact).
-    A = np.zeros(256, dtype=np.int64)
-    W = np.zeros(256, dtype=np.int64)
-    PI = np.full(256, none, dtype=np.int64)
-    DF = np.full(256, none, dtype=np.int64)
-    G = np.zeros(256, dtype=np.int64)
-    for x in range(256):
-        first = True
-        a, w_first, pi, df, held = 0, 0, none, none, 0
-        for j in range(generation.size):
-            if (x >> j) & 1 == 0:
-                continue
-            g, d = generation[j], delivery[j]
-            w = T - d + 1
-            if first:
-                w_first = w
-                a += g * w
-                if d >= 2:  # A(d - 1) is a candidate of the peak (t >= 1)
-                    df = d - 1
-            else:
-                a += (g - held) * w
-                if d >= 2 and d - 1 - held > pi:
-                    pi = d - 1 - held
-            held = g
-            first = False
-        A[x], W[x], PI[x], DF[x], G[x] = a, w_first, pi, df, held
+    n = starts.size - 1
+    A = np.zeros((n, 256), dtype=np.int64)
+    W = np.zeros((n, 256), dtype=np.int64)
+    PI = np.full((n, 256), none, dtype=np.int64)
+    DF = np.full((n, 256), none, dtype=np.int64)
+    G = np.zeros((n, 256), dtype=np.int64)
+    for q in range(n):
+        lo, hi = starts[q], starts[q + 1]
+        for x in range(256):
+            first = True
+            a, w_first, pi, df, held = 0, 0, none, none, 0
+            for j in range(hi - lo):
+                if (x >> j) & 1 == 0:
+                    continue
+                g, d = generation[lo + j], delivery[lo + j]
+                w = T - d + 1
+                if first:
+                    w_first = w
+                    a += g * w
+                    if d >= 2:  # A(d - 1) is a candidate of the peak (t >= 1)
+                        df = d - 1
+                else:
+                    a += (g - held) * w
+                    if d >= 2 and d - 1 - held > pi:
+                        pi = d - 1 - held
+                held = g
+                first = False
+            A[q, x], W[q, x], PI[q, x], DF[q, x], G[q, x] = a, w_first, pi, df, held
     return A, W, PI, DF, G
-
-
-@dataclass(frozen=True)
-class _Group:
-    """A group's tables; for a task's first group, ``G_in = -A(0)`` is folded in."""
-
-    cycles: IntArray
-    total: IntArray   # first group: base - (A + a0 W); later: A
-    weight: IntArray  # W (later groups)
-    peak: IntArray    # first group: max(PI, DF + a0) (max with T - G_out if alone); later: PI
-    first_peak: IntArray  # DF (later groups)
-    freshest: IntArray    # G_out (first group) or GL (later)
-    nonzero: NDArray[np.bool_]
 
 
 @dataclass(frozen=True)
 class _Kernel:
     """What the block kernel needs of a compiled plan (built once per plan and process).
 
-    ``groups[k]`` are task ``k``'s groups with the row of each one's
-    patterns. ``steps`` lists the executed cycles whose outcome counts, in
-    plan order: (cycle, first draw, attempts, p, pattern row, bit value);
-    row -1 for an attempted cycle delivered after T (it counts as
-    successful only).
+    ``tables[:, r]`` are the tables of group (pattern row) ``r``, task ``k``'s
+    groups being rows ``task_rows[k]:task_rows[k + 1]`` in plan order; for a
+    task's first group ``G_in = -A(0)`` is folded in. The five tables are
+
+    * ``total``: first group ``base - (A + a0 W)``, later ones ``A``;
+    * ``weight``: ``W`` (later groups);
+    * ``peak``: first group ``max(PI, DF + a0)`` (and ``T - G_out`` if it is
+      the task's only group), later ones ``PI``;
+    * ``first_peak``: ``DF`` (later groups);
+    * ``freshest``: ``G_out`` (first group: ``-a0`` for no success) or ``GL``.
+
+    The ``step_*`` arrays list the executed cycles whose outcome counts
+    (attempted, with attempts), in plan order: the cycle, its first draw, its
+    attempts, its ``p``, the row of its group's patterns and its bit there;
+    row -1 for a cycle delivered after T (it counts as successful only).
     """
 
-    groups: tuple[tuple[tuple[int, _Group], ...], ...]
-    steps: tuple[tuple[int, int, int, float, int, int], ...]
-    n_groups: int
-    late: bool
+    tables: IntArray        # (5, n_groups, 256)
+    task_rows: IntArray     # (N + 1,)
+    step_cycle: IntArray
+    step_draw: IntArray
+    step_attempts: IntArray
+    step_p: NDArray[np.float64]
+    step_row: IntArray
+    step_bit: IntArray
+
+    @property
+    def n_groups(self) -> int:
+        """Pattern rows (groups of at most 8 updates of one task)."""
+        return int(self.tables.shape[1])
 
 
 def _kernel(cp: CompiledPlan) -> _Kernel:
-    T, a0 = cp.horizon, cp.initial_age
+    return _Kernel(*_kernel_arrays(cp.task, cp.generation, cp.delivery, cp.attempts,
+                                   cp.draw_start, cp.cycle_probability, cp.n_tasks,
+                                   cp.horizon, cp.initial_age, int(_NONE)))
+
+
+@kernel
+def _kernel_arrays(task: IntArray, generation: IntArray, delivery: IntArray, attempts: IntArray,
+                   draw_start: IntArray, probability: NDArray[np.float64], n_tasks: int,
+                   T: int, a0: int, none: int) -> tuple[Any, ...]:
+    """The arrays of :class:`_Kernel`, in its field order, from a compiled plan's."""
+    n = task.size
+    # Relevant cycles (with attempts, delivered by T), counted per task.
+    count = np.zeros(n_tasks, dtype=np.int64)
+    for i in range(n):
+        if attempts[i] >= 1 and delivery[i] <= T:
+            count[task[i]] += 1
+    task_rows = np.zeros(n_tasks + 1, dtype=np.int64)
+    offset = np.zeros(n_tasks + 1, dtype=np.int64)
+    for k in range(n_tasks):
+        task_rows[k + 1] = task_rows[k] + (count[k] + _GROUP - 1) // _GROUP
+        offset[k + 1] = offset[k] + count[k]
+    # The relevant cycles task by task (each task's in plan order): group r is
+    # cycles starts[r]..starts[r + 1] - 1 of that order, bit j of its patterns
+    # its j-th cycle.
+    n_rows = task_rows[n_tasks]
+    cyc = np.empty(offset[n_tasks], dtype=np.int64)
+    seen = np.zeros(n_tasks, dtype=np.int64)
+    row = np.full(n, -1, dtype=np.int64)
+    bit = np.zeros(n, dtype=np.int64)
+    for i in range(n):
+        if attempts[i] >= 1 and delivery[i] <= T:
+            k = task[i]
+            j = seen[k]
+            cyc[offset[k] + j] = i
+            row[i] = task_rows[k] + j // _GROUP
+            bit[i] = 1 << (j % _GROUP)
+            seen[k] = j + 1
+    starts = np.empty(n_rows + 1, dtype=np.int64)
+    for k in range(n_tasks):
+        for r in range(task_rows[k], task_rows[k + 1]):
+            starts[r] = offset[k] + (r - task_rows[k]) * _GROUP
+    starts[n_rows] = offset[n_tasks]
+    A, W, PI, DF, GL = _group_tables_kernel(generation[cyc], delivery[cyc], starts, T, none)
+    # A task's first group folds in G_in = -a0 (the _Kernel docstring).
     base = T * (T + 1) // 2 + a0 * T
-    relevant = relevant_cycles(cp)
-    where = {int(i): (-1, 0) for i in np.flatnonzero(cp.attempted & (cp.attempts >= 1)
-                                                     & ~relevant)}
-    tasks = []
-    row = 0
-    for idx in cp.task_cycles:
-        idx = idx[relevant[idx]]
-        groups = []
-        for a in range(0, idx.size, _GROUP):
-            c = idx[a:a + _GROUP]
-            A, W, PI, DF, GL, nz = _group_tables(cp.generation[c], cp.delivery[c], T)
-            if a == 0:
-                G0 = np.where(nz, GL, -a0)
-                peak0 = np.maximum(PI, DF + a0)
-                if idx.size <= _GROUP:
-                    peak0 = np.maximum(peak0, T - G0)
-                groups.append((row, _Group(c, base - (A + a0 * W), W, peak0, DF, G0, nz)))
-            else:
-                groups.append((row, _Group(c, A, W, PI, DF, GL, nz)))
-            for j, i in enumerate(c.tolist()):
-                where[i] = (row, 1 << j)
-            row += 1
-        tasks.append(tuple(groups))
-    steps = tuple((i, int(cp.draw_start[i]), int(cp.attempts[i]),
-                   float(cp.cycle_probability[i]), *where[i]) for i in sorted(where))
-    return _Kernel(tuple(tasks), steps, row, any(w[0] < 0 for w in where.values()))
+    tables = np.empty((5, n_rows, 256), dtype=np.int64)
+    for k in range(n_tasks):
+        r0, r1 = task_rows[k], task_rows[k + 1]
+        for r in range(r0, r1):
+            for x in range(256):
+                tables[1, r, x] = W[r, x]
+                tables[3, r, x] = DF[r, x]
+                if r == r0:
+                    g_out = GL[r, x] if x != 0 else -a0
+                    pk = max(PI[r, x], DF[r, x] + a0)
+                    if r1 - r0 == 1:
+                        pk = max(pk, T - g_out)
+                    tables[0, r, x] = base - (A[r, x] + a0 * W[r, x])
+                    tables[2, r, x] = pk
+                    tables[4, r, x] = g_out
+                else:
+                    tables[0, r, x] = A[r, x]
+                    tables[2, r, x] = PI[r, x]
+                    tables[4, r, x] = GL[r, x]
+    # The steps: executed cycles attempted by T with attempts, in plan order.
+    n_steps = 0
+    for i in range(n):
+        if generation[i] <= T and attempts[i] >= 1:
+            n_steps += 1
+    step = np.empty(n_steps, dtype=np.int64)
+    s = 0
+    for i in range(n):
+        if generation[i] <= T and attempts[i] >= 1:
+            step[s] = i
+            s += 1
+    return (tables, task_rows, step, draw_start[step], attempts[step], probability[step],
+            row[step], bit[step])
 
 
 class _Out(NamedTuple):
@@ -357,30 +408,6 @@ class _Out(NamedTuple):
                     self.log_weight[cols])
 
 
-def _aoi_from_patterns(cp: CompiledPlan, kern: _Kernel, P: NDArray[np.uint8],
-                       task_aoi: IntArray, peak: IntArray) -> None:
-    """Per-task total and peak AoI from the patterns ``P`` (one row per group), in place."""
-    T, a0 = cp.horizon, cp.initial_age
-    for k, groups in enumerate(kern.groups):
-        if not groups:
-            task_aoi[k] = T * (T + 1) // 2 + a0 * T
-            peak[k] = T + a0
-            continue
-        row, g0 = groups[0]
-        # mode="clip": no bounds check (a pattern is a valid index), no buffering.
-        np.take(g0.total, P[row], out=task_aoi[k], mode="clip")
-        if len(groups) == 1:
-            np.take(g0.peak, P[row], out=peak[k], mode="clip")
-            continue
-        pk, G = g0.peak[P[row]], g0.freshest[P[row]]
-        for row, grp in groups[1:]:
-            x = P[row]
-            task_aoi[k] -= grp.total[x] - G * grp.weight[x]
-            np.maximum(pk, np.maximum(grp.peak[x], grp.first_peak[x] - G), out=pk)
-            G = np.where(grp.nonzero[x], grp.freshest[x], G)
-        np.maximum(pk, T - G, out=peak[k])
-
-
 def _block_totals(cp: CompiledPlan, kern: _Kernel, D: NDArray[np.float64], tilt: Tilt | None,
                   out: _Out) -> None:
     """The kernel on uniforms ``D`` of shape (m, n, W): row ``i`` of ``D[b]`` holds draw
@@ -394,53 +421,101 @@ def _block_totals(cp: CompiledPlan, kern: _Kernel, D: NDArray[np.float64], tilt:
     engine sums it.
     """
     task_aoi, peak, total, successful, delivered, _, log_w = out
+    k = kern
+    none = np.zeros(0)
+    q, lf, ls = (none, none, none) if tilt is None else \
+        (tilt.tilted, tilt.log_lr_fail, tilt.log_lr_success)
+    _totals_kernel(D, tilt is None, q, lf, ls, k.step_cycle, k.step_draw, k.step_attempts,
+                   k.step_p, k.step_row, k.step_bit, k.tables, k.task_rows, cp.horizon,
+                   cp.initial_age, task_aoi, peak, total, successful, delivered, log_w)
+
+
+@kernel
+def _totals_kernel(D: NDArray[np.float64], naive: bool, tilted: NDArray[np.float64],
+                   log_fail: NDArray[np.float64], log_success: NDArray[np.float64],
+                   step_cycle: IntArray, step_draw: IntArray, step_attempts: IntArray,
+                   step_p: NDArray[np.float64], step_row: IntArray, step_bit: IntArray,
+                   tables: IntArray, task_rows: IntArray, T: int, a0: int,
+                   task_aoi: IntArray, peak: IntArray, total: IntArray, successful: IntArray,
+                   delivered: IntArray, log_w: NDArray[np.float64]) -> None:
+    # Block by block: first the outcome patterns of its W replications (one
+    # 8-bit pattern per group) and their log-weights, cycle by cycle over
+    # contiguous rows of uniforms, each log-weight summed in plan order (the
+    # SimPy engine's order of the same IEEE additions); then each
+    # replication's task totals and peaks from its groups' tables (integer
+    # arithmetic: exact).
     m, _, W = D.shape
-    # Row r: the patterns of group r. Every group's first cycle (bit 1)
-    # comes first in plan order and writes its row whole.
-    P = np.empty((kern.n_groups, m * W), dtype=np.uint8)
-    late = np.zeros(m * W, dtype=np.int64) if kern.late else None
-    s = np.empty((m, W), dtype=bool)
-    s8 = s.reshape(-1).view(np.uint8)
-    tmp = np.empty(m * W, dtype=np.uint8)
-    if tilt is None:
-        low = np.empty((m, W))
-        for _, a, k, p, row, bit in kern.steps:
-            if k == 1:
-                np.less(D[:, a], p, out=s)
-            else:
-                np.minimum.reduce(D[:, a:a + k], axis=1, out=low)
-                np.less(low, p, out=s)
-            _record(row, bit, s8, P, late, tmp)
-    else:
-        log_w[:] = 0.0
-        lw = log_w.reshape(m, W)
-        for i in range(tilt.n_cycles):
-            np.less(D[:, i], tilt.tilted[i], out=s)
-            lw += np.where(s, tilt.log_lr_fail[i], tilt.log_lr_success[i])
-        for i, _, _, _, row, bit in kern.steps:
-            np.greater_equal(D[:, i], tilt.tilted[i], out=s)
-            _record(row, bit, s8, P, late, tmp)
-    _aoi_from_patterns(cp, kern, P, task_aoi, peak)
-    np.sum(np.bitwise_count(P), axis=0, dtype=np.int64, out=delivered)
-    # Summed here, while the pass's results are in cache.
-    np.sum(task_aoi, axis=0, out=total)
-    if late is None:
-        np.copyto(successful, delivered)
-    else:
-        np.add(delivered, late, out=successful)
-
-
-def _record(row: int, bit: int, success: NDArray[np.uint8], P: NDArray[np.uint8],
-            late: IntArray | None, tmp: NDArray[np.uint8]) -> None:
-    """Set the cycle's bit in its group's patterns where it succeeded (or count it late)."""
-    if row < 0:
-        assert late is not None
-        late += success
-    elif bit == 1:
-        P[row] = success
-    else:
-        np.multiply(success, np.uint8(bit), out=tmp)
-        P[row] |= tmp
+    n_rows = tables.shape[1]
+    pat = np.empty((n_rows, W), dtype=np.uint8)
+    late = np.empty(W, dtype=np.int64)
+    ok = np.empty(W, dtype=np.int64)
+    lw = np.empty(W)
+    any_ = np.empty(W, dtype=np.uint8)
+    base = T * (T + 1) // 2 + a0 * T
+    for b in range(m):
+        pat[:] = 0
+        late[:] = 0
+        ok[:] = 0
+        if naive:
+            for s in range(step_cycle.size):
+                # The update succeeds iff one of its attempts' uniforms is below p
+                # (iff their minimum is).
+                a, p, row, bit = step_draw[s], step_p[s], step_row[s], step_bit[s]
+                for w in range(W):
+                    any_[w] = D[b, a, w] < p
+                for j in range(a + 1, a + step_attempts[s]):
+                    for w in range(W):
+                        any_[w] |= D[b, j, w] < p
+                if row < 0:
+                    for w in range(W):
+                        late[w] += any_[w]
+                else:
+                    for w in range(W):
+                        pat[row, w] += bit * any_[w]
+                        ok[w] += any_[w]
+        else:
+            lw[:] = 0.0
+            for i in range(tilted.size):
+                q, lf, ls = tilted[i], log_fail[i], log_success[i]
+                for w in range(W):
+                    lw[w] += lf if D[b, i, w] < q else ls
+            for s in range(step_cycle.size):
+                i, row, bit = step_cycle[s], step_row[s], step_bit[s]
+                q = tilted[i]
+                if row < 0:
+                    for w in range(W):
+                        late[w] += D[b, i, w] >= q
+                else:
+                    for w in range(W):
+                        hit = D[b, i, w] >= q
+                        pat[row, w] += bit * hit
+                        ok[w] += hit
+        for w in range(W):
+            r = b * W + w
+            log_w[r] = 0.0 if naive else lw[w]
+            tot = 0
+            for k in range(task_rows.size - 1):
+                r0, r1 = task_rows[k], task_rows[k + 1]
+                if r0 == r1:
+                    ta, pk = base, T + a0
+                else:
+                    x = pat[r0, w]
+                    ta, pk = tables[0, r0, x], tables[2, r0, x]
+                    if r1 - r0 > 1:
+                        G = tables[4, r0, x]
+                        for g in range(r0 + 1, r1):
+                            x = pat[g, w]
+                            ta -= tables[0, g, x] - G * tables[1, g, x]
+                            pk = max(pk, max(tables[2, g, x], tables[3, g, x] - G))
+                            if x != 0:
+                                G = tables[4, g, x]
+                        pk = max(pk, T - G)
+                task_aoi[k, r] = ta
+                peak[k, r] = pk
+                tot += ta
+            total[r] = tot
+            delivered[r] = ok[w]
+            successful[r] = ok[w] + late[w]
 
 
 def _totals(cp: CompiledPlan, out: _Out, tilted: bool) -> BlockTotals:
@@ -518,7 +593,7 @@ def simulate_replications(compiled: CompiledPlan, seed: int, start: int, stop: i
     The uniforms are drawn block by block (:func:`aoi_des.engines.streams.fill_blocks`,
     ``max(1, PASS_DRAWS // (n B))`` blocks per pass) and go through the kernel
     while they are in cache. Blocks that the range covers in part are drawn
-    whole and only their covered replications kept, so the rows do not
+    whole and only their covered replications simulated, so the rows do not
     depend on where the range starts or stops.
 
     Parameters
@@ -540,17 +615,32 @@ def simulate_replications(compiled: CompiledPlan, seed: int, start: int, stop: i
     n = cp.n_draws if tilt is None else tilt.n_cycles
     first = start // B
     last = -(-stop // B) if stop > start else first
-    # Results over the whole blocks; the range's part of them is returned.
-    out = _Out.empty(cp.n_tasks, (last - first) * B)
+    out = _Out.empty(cp.n_tasks, stop - start)
     per_pass = max(1, PASS_DRAWS // max(1, n * B))
-    buf = np.empty((min(per_pass, last - first), n, B))
+    # A range inside one block, which it covers in part (a pool's order), reads the
+    # process's kept copy of the block: the orders of one block share its draws.
+    shared = last - first == 1 and stop - start < B
+    buf = None if shared else np.empty((min(per_pass, last - first), n, B))
     for b in range(first, last, per_pass):
-        D = buf[:min(per_pass, last - b)]
-        streams.fill_blocks(seed, b, D)
-        cols = slice((b - first) * B, (b - first + D.shape[0]) * B)
-        _block_totals(cp, cp.kernel, D, tilt, out.part(cols))
-    part = slice(start - first * B, stop - first * B)
-    return _totals(cp, out.part(part), tilt is not None)
+        if buf is None:
+            D = streams.shared_block_uniforms(seed, b, n)[None]
+        else:
+            D = buf[:min(per_pass, last - b)]
+            streams.fill_blocks(seed, b, D)
+        # The kernel runs on the range's replications only (a pool's order runs
+        # 50 of a block's 1024): the pass's first and last blocks in part, the
+        # whole ones between them as one slab.
+        lo, hi = max(start, b * B), min(stop, (b + D.shape[0]) * B)
+        j0, j1 = lo // B - b, (hi - 1) // B - b
+        c0, c1 = lo - (b + j0) * B, hi - (b + j1) * B
+        pieces = [(j0, j0 + 1, c0, c1)] if j0 == j1 else \
+            [(j0, j0 + 1, c0, B), (j0 + 1, j1, 0, B), (j1, j1 + 1, 0, c1)]
+        for a, e, u, v in pieces:
+            if e > a:
+                o = (b + a) * B + u - start
+                _block_totals(cp, cp.kernel, D[a:e, :, u:v], tilt,
+                              out.part(slice(o, o + (e - a) * (v - u))))
+    return _totals(cp, out, tilt is not None)
 
 
 def plan_tilt(compiled: CompiledPlan, target: float = DEFAULT_TARGET) -> Tilt:

@@ -84,6 +84,7 @@ __all__ = [
     "mean_age_s",
     "peak_aoi_sample_path",
     "per_task_expected_total_aoi",
+    "per_task_expected_total_aois",
     "total_aoi_sample_path",
     "total_aoi_sample_paths",
 ]
@@ -550,7 +551,11 @@ def _exact_total(g: IntArray, d: IntArray, p: FloatArray, T: int, a0: float) -> 
     # Python floats and ints: the same IEEE operations, in the same order, as
     # numpy's scalars, without their per-operation cost.
     k = n_delivered(d, T)
-    gl, dl, pl = g[:k].tolist(), d[:k].tolist(), p[:k].tolist()
+    return _exact_sum(g[:k].tolist(), d[:k].tolist(), p[:k].tolist(), T, a0)
+
+
+def _exact_sum(gl: list[int], dl: list[int], pl: list[float], T: int, a0: float) -> float:
+    """:func:`_exact_total` of the updates delivered by ``T``, as Python lists."""
     eg = -a0
     total = baseline_total(T, a0)
     for gi, di, pi in zip(gl, dl, pl, strict=True):
@@ -744,12 +749,25 @@ def per_task_expected_total_aoi(
     ----------
     .. [1] Zhang et al., eqs. (10)-(11).
     """
-    if method == "exact":
-        func = expected_total_aoi_exact
-    elif method == "approx":
-        func = expected_total_aoi_approx
-    else:
-        raise ArgumentError("method", method, "must be 'exact' or 'approx'")
+    return per_task_expected_total_aois(task, generation, delivery, probability, n_tasks,
+                                        horizon, initial_age, (method,))[0]
+
+
+def per_task_expected_total_aois(
+    task: ArrayLike, generation: ArrayLike, delivery: ArrayLike, probability: ArrayLike,
+    n_tasks: int, horizon: int, initial_age: ArrayLike = 0,
+    methods: tuple[Literal["exact", "approx"], ...] = ("exact", "approx"),
+) -> tuple[FloatArray, ...]:
+    """:func:`per_task_expected_total_aoi` of each of ``methods``, in that order.
+
+    The arguments are checked and the updates grouped by task once for all
+    the methods (a campaign takes both expectations of every plan and of
+    every order of a randomized policy); each method's values are those of
+    :func:`per_task_expected_total_aoi` alone [slots].
+    """
+    for method in methods:
+        if method not in ("exact", "approx"):
+            raise ArgumentError("method", method, "must be 'exact' or 'approx'")
     N = int_scalar("n_tasks", n_tasks, minimum=0)
     T = int_scalar("horizon", horizon, minimum=0)
     k = int_array("task", task)
@@ -767,31 +785,55 @@ def per_task_expected_total_aoi(
     elif a0_arr.shape != (N,):
         raise ArgumentError("initial_age", a0_arr.shape, f"must be a scalar or have shape ({N},)")
     grouped = _grouped_if_valid(k, g, d, a0_arr, N)
-    if grouped is not None:
-        # Every task's updates are valid: the same arithmetic as ``func``
-        # without checking each task's arrays again (a campaign computes this
-        # for every plan and every order of a randomized policy).
-        starts, order = grouped
-        gs, ds, ps = g[order], d[order], p[order]
-        out = np.empty(N)
-        if method == "exact":
-            for n in range(N):
-                i, j = int(starts[n]), int(starts[n + 1])
-                out[n] = _exact_total(gs[i:j], ds[i:j], ps[i:j], T, float(a0_arr[n].item()))
-            return out
-        # The approximation's gains elementwise for all tasks at once (the same
-        # operations as per task), each task's summed over its own slice.
-        a0s = [float(x) for x in a0_arr.tolist()]
-        prev = np.empty(gs.size)
-        prev[1:] = gs[:-1]
-        firsts = starts[:-1][starts[:-1] < starts[1:]]
-        prev[firsts] = [-a0s[n] for n in k[order][firsts].tolist()]
-        gains = ps * (gs - prev) * (T - ds + 1)
-        for n in range(N):
-            i, j = int(starts[n]), int(starts[n + 1])
-            kn = n_delivered(ds[i:j], T)
-            out[n] = float(baseline_total(T, a0s[n]) - np.sum(gains[i:i + kn]))
-        return out
+    if grouped is None:
+        return tuple(_checked_per_task(k, g, d, p, N, T, a0_arr, m) for m in methods)
+    # Every task's updates are valid: the same arithmetic as the one-task
+    # functions without checking each task's arrays again.
+    starts, order = grouped
+    gs, ds, ps = g[order], d[order], p[order]
+    # Each task's updates delivered by T lead its slice (deliveries in order): their count.
+    held = np.zeros(gs.size + 1, dtype=np.int64)
+    np.cumsum(ds <= T, out=held[1:])
+    lo = starts[:-1].tolist()
+    kn = (held[starts[1:]] - held[starts[:-1]]).tolist()
+    a0s = [float(x) for x in a0_arr.tolist()]
+    return tuple(_grouped_exact(gs, ds, ps, lo, kn, T, a0s) if m == "exact"
+                 else _grouped_approx(gs, ds, ps, starts, k[order], lo, kn, T, a0s)
+                 for m in methods)
+
+
+def _grouped_exact(gs: IntArray, ds: IntArray, ps: FloatArray, lo: list[int], kn: list[int],
+                   T: int, a0s: list[float]) -> FloatArray:
+    """:func:`expected_total_aoi_exact` of each task of updates grouped by task
+    (task ``n``'s delivered ones: ``lo[n]..lo[n] + kn[n] - 1``)."""
+    gl, dl, pl = gs.tolist(), ds.tolist(), ps.tolist()
+    out = np.empty(len(a0s))
+    for n, (i, m) in enumerate(zip(lo, kn, strict=True)):
+        out[n] = _exact_sum(gl[i:i + m], dl[i:i + m], pl[i:i + m], T, a0s[n])
+    return out
+
+
+def _grouped_approx(gs: IntArray, ds: IntArray, ps: FloatArray, starts: IntArray,
+                    ks: IntArray, lo: list[int], kn: list[int], T: int, a0s: list[float]
+                    ) -> FloatArray:
+    """:func:`expected_total_aoi_approx` of each task of updates grouped by task."""
+    # The approximation's gains elementwise for all tasks at once (the same
+    # operations as per task), each task's summed over its own slice.
+    out = np.empty(len(a0s))
+    prev = np.empty(gs.size)
+    prev[1:] = gs[:-1]
+    firsts = starts[:-1][starts[:-1] < starts[1:]]
+    prev[firsts] = [-a0s[n] for n in ks[firsts].tolist()]
+    gains = ps * (gs - prev) * (T - ds + 1)
+    for n, (i, m) in enumerate(zip(lo, kn, strict=True)):
+        out[n] = float(baseline_total(T, a0s[n]) - np.sum(gains[i:i + m]))
+    return out
+
+
+def _checked_per_task(k: IntArray, g: IntArray, d: IntArray, p: FloatArray, N: int, T: int,
+                      a0_arr: np.ndarray, method: str) -> FloatArray:
+    """One method task by task, each task's arguments checked (the first fault named)."""
+    func = expected_total_aoi_exact if method == "exact" else expected_total_aoi_approx
     out = np.empty(N)
     for n in range(N):
         mask = k == n
