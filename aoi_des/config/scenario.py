@@ -351,8 +351,13 @@ class Scenario:
 
     def __getstate__(self) -> dict[str, Any]:
         # cached_property values (numpy arrays, channel objects) are rebuilt
-        # on demand; pickling only the fields keeps joblib transfers small.
-        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        # on demand; pickling only the fields keeps joblib transfers small. The
+        # best SNR of the envelope, once searched (best_snr_in_envelope), goes
+        # along: a float and a point, where the search costs tens of ms.
+        state = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        if "_best_snr" in self.__dict__:
+            state["_best_snr"] = self.__dict__["_best_snr"]
+        return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         for k, v in state.items():
@@ -471,6 +476,8 @@ def _check_representable(sc: Scenario) -> None:
 #: Searches of the best SNR kept, by their inputs (a campaign validates thousands of
 #: scenarios that share their radio, BS and UAV and differ in the tasks or the horizon only).
 BEST_SNR_KEPT = 256
+#: The instance attribute that holds a scenario's :func:`best_snr_in_envelope` once known.
+_BEST_SNR_ATTR = "_best_snr"
 _BEST_SNR: LruCache[tuple[float, np.ndarray]] = LruCache(
     "config.scenario.best_snr", BEST_SNR_KEPT, "best mean SNR in the flight envelope, by the "
     "BS, UAV, radio, channel and reach")
@@ -487,11 +494,19 @@ def best_snr_in_envelope(scenario: Scenario) -> tuple[float, np.ndarray]:
     function of the BS, UAV, radio and channel sections and ``r_max`` alone,
     and is remembered by them (the same numbers, not recomputed).
     """
-    bs = scenario.bs_position_m
-    pts = np.vstack([scenario.task_positions_m[:, :2], np.asarray(scenario.uav.start_m)[None, :2]])
-    r_max = float(np.max(np.linalg.norm(pts - bs[None, :2], axis=1))) + 1.0
-    key = (scenario.bs, scenario.uav, scenario.radio, scenario.channel, r_max)
-    hit = _BEST_SNR.get_or_make(key, lambda: _best_snr_search(scenario, r_max))
+    hit = scenario.__dict__.get(_BEST_SNR_ATTR)
+    if hit is None:
+        bs = scenario.bs_position_m
+        pts = np.vstack([scenario.task_positions_m[:, :2],
+                         np.asarray(scenario.uav.start_m)[None, :2]])
+        r_max = float(np.max(np.linalg.norm(pts - bs[None, :2], axis=1))) + 1.0
+        key = (scenario.bs, scenario.uav, scenario.radio, scenario.channel, r_max)
+        hit = _BEST_SNR.get_or_make(key, lambda: _best_snr_search(scenario, r_max))
+        # Kept on the scenario too, and pickled with it (Scenario.__getstate__): a
+        # campaign validates its points in the parent, and the workers that plan
+        # and simulate them get the result with the scenario instead of searching
+        # again (some 30 ms per layout, in every worker process).
+        object.__setattr__(scenario, _BEST_SNR_ATTR, hit)
     return hit[0], hit[1].copy()
 
 

@@ -10,6 +10,7 @@ being interrupted and resumed (the latter in tests/experiments/test_store.py).
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 from typing import Any
 
@@ -132,6 +133,9 @@ class _Sink:
 
     def fail(self, job: rp.Job, start: int, stop: int, error: BaseException) -> None:
         raise error
+
+    def batch(self) -> contextlib.AbstractContextManager[None]:
+        return contextlib.nullcontext()
 
 
 @pytest.mark.parametrize("jobs, chunk_size", [(1, None), (2, None), (2, 7), (1, 1000)])

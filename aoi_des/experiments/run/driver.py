@@ -47,6 +47,7 @@ import time
 import traceback
 from collections.abc import Callable, Hashable, Iterable, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, wait
+from contextlib import AbstractContextManager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -63,7 +64,7 @@ from aoi_des.experiments.stats.intervals import Estimate
 from aoi_des.experiments.stats.stopping import ReplicationRule
 from aoi_des.experiments.store.store import index_runs
 
-__all__ = ["SERIAL_BELOW_S", "Done", "DriverRecord", "Job", "Sink", "error_text",
+__all__ = ["BATCH_CHUNKS", "SERIAL_BELOW_S", "Done", "DriverRecord", "Job", "Sink", "error_text",
            "point_jobs", "run_replications"]
 
 #: Below this estimated remaining work [s] a round runs in-process.
@@ -235,6 +236,9 @@ class Sink(Protocol):
     def fail(self, job: Job, start: int, stop: int, error: BaseException) -> None:
         """A chunk failed: record it (the job is then dropped) or raise to stop the run."""
 
+    def batch(self) -> AbstractContextManager[None]:
+        """A context whose chunks and verdicts are kept together (a store: one transaction)."""
+
 
 class Progress(Protocol):
     """What the driver reports progress to (a tqdm bar, or nothing)."""
@@ -277,6 +281,11 @@ class DriverRecord:
     chunks: int = 0
     rounds: int = 0
     wall_time_s: float = 0.0
+
+
+#: Most chunks the stream hands to the sink in one :meth:`Sink.batch` (a store's transaction:
+#: it bounds the ``-wal`` file, which cannot be checkpointed while a transaction is open).
+BATCH_CHUNKS = 16
 
 
 def error_text(e: BaseException) -> str:
@@ -483,15 +492,30 @@ class _Driver:
 
         try:
             submit(tasks)
+            submit(self._tasks(self._judge())[0])  # the groups their pilots completed
             while pending:
                 done, _ = wait(list(pending), return_when=FIRST_COMPLETED)
-                for fut in done:
-                    job = pending.pop(fut)
-                    _, a, b, res, elapsed, err = fut.result()
-                    if not job.failed:
-                        self._accept(job, a, b, res, elapsed, err)
-                    del res  # as in round(): the sink has copied what it keeps
-                submit(self._tasks(self._judge())[0])
+                # The chunks that completed while the parent was busy, and the
+                # verdicts they make possible, are kept in one transaction per
+                # BATCH_CHUNKS of them: one commit (one sync) per wake-up instead
+                # of one per chunk. On a campaign of small points the parent's
+                # commits otherwise set the pace of both workers. A run killed
+                # meanwhile loses these chunks as it loses those still on the
+                # workers: they run again.
+                touched: set[Hashable] = set()
+                ready = list(done)
+                for i in range(0, len(ready), BATCH_CHUNKS):
+                    with self.sink.batch():
+                        for fut in ready[i:i + BATCH_CHUNKS]:
+                            job = pending.pop(fut)
+                            _, a, b, res, elapsed, err = fut.result()
+                            if not job.failed:
+                                self._accept(job, a, b, res, elapsed, err)
+                            touched.add(job.group)
+                            del res  # as in round(): the sink has copied what it keeps
+                        if i + BATCH_CHUNKS >= len(ready):
+                            going_on = self._judge(touched)
+                submit(self._tasks(going_on)[0])
         finally:
             for fut in pending:
                 fut.cancel()
@@ -499,15 +523,18 @@ class _Driver:
         # or groups whose jobs still need a pilot: judged, the rest next round.
         self._judge()
 
-    def _judge(self) -> list[tuple[Job, int]]:
+    def _judge(self, groups: Iterable[Hashable] | None = None) -> list[tuple[Job, int]]:
         """Judge every group whose checkpoint is complete; the work of those that go on.
 
-        Returns the ``(job, next checkpoint)`` of the groups given a next
-        checkpoint whose jobs all have a time estimate (their chunks can be
-        cut at once).
+        ``groups``: only these (those whose chunks just completed: no other
+        group's checkpoint can have completed since the last judgement);
+        default: all. Returns the ``(job, next checkpoint)`` of the groups
+        given a next checkpoint whose jobs all have a time estimate (their
+        chunks can be cut at once).
         """
         going_on: list[tuple[Job, int]] = []
-        for g in list(self.groups):
+        for g in (list(self.groups) if groups is None else
+                  [g for g in self.groups if g in groups]):
             grp = self.groups[g]
             grp.jobs = [j for j in grp.jobs if not j.failed]
             if not grp.jobs:

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Hashable, Mapping, Sequence
+from contextlib import AbstractContextManager, nullcontext
 from typing import Any
 
 import numpy as np
@@ -133,6 +134,10 @@ class Sink(ABC):
     def finish(self, jobs: Sequence[Job], replications: int, target_met: bool) -> None:
         """A group stopped at ``replications``."""
         self._stopped(jobs, replications, target_met)
+
+    def batch(self) -> AbstractContextManager[None]:
+        """A context whose chunks and verdicts are kept together (memory: nothing to do)."""
+        return nullcontext()
 
     def fail(self, job: Job, start: int, stop: int, error: BaseException) -> None:
         """A chunk failed: the job leaves its pairs; the destination records or raises."""
@@ -343,7 +348,8 @@ class MemorySink(Sink):
 
 
 class StoreSink(Sink):
-    """Commits every chunk to a campaign store, one transaction each (module docstring).
+    """Commits chunks to a campaign store (module docstring): one transaction per chunk, or
+    per :meth:`batch` of chunks that completed together (summaries).
 
     Records the stopping point and the failures of each (point, policy)
     in its ``plans`` row. With accumulators, a killed run loses the chunks
@@ -358,6 +364,12 @@ class StoreSink(Sink):
         super().__init__(keep, policies, task_baselines)
         self.store = store
         self.members = dict(members or {})
+
+    def batch(self) -> AbstractContextManager[None]:
+        """One transaction (one commit) for the chunks and verdicts kept inside, when the
+        store keeps summaries (a chunk's accumulators are a few kB); a chunk of rows stays
+        one transaction of its own, so that the ``-wal`` file holds one chunk's rows."""
+        return self.store.batch() if self.keep == "summary" else nullcontext()
 
     def _stored_members(self, group: Hashable) -> list[tuple[Hashable, int | None, Any]]:
         return [((group, pol), per, runs) for pol, per, runs in

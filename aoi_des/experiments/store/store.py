@@ -53,10 +53,13 @@ Tables
     (:mod:`aoi_des.experiments.store.claims`).
 
 Resuming needs the code version, source hash and the numpy, scipy and
-simpy versions of the store, or ``force``. Each chunk of replications is one
-transaction, so a run stopped in any way (Ctrl-C, ``kill -9``, a crash)
-loses at most the chunks in flight (``synchronous = FULL``: a committed
-chunk survives a power loss too). The file-level checks (paths, integrity,
+simpy versions of the store, or ``force``. Each chunk of replications is
+committed as it is handed over (a chunk of rows alone; the accumulators of
+the chunks that completed together, up to
+:data:`~aoi_des.experiments.run.driver.BATCH_CHUNKS`, in one transaction),
+so a run stopped in any way (Ctrl-C, ``kill -9``, a crash) loses at most the
+chunks in flight (``synchronous = FULL``: a committed chunk survives a power
+loss too). The file-level checks (paths, integrity,
 the ``-wal`` file) are in :mod:`aoi_des.experiments.store.file`.
 
 A :class:`CampaignStore` is composed of parts that receive its connection
