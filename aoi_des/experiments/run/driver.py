@@ -40,13 +40,15 @@ the results: replication ``r`` depends only on ``(seed, r)``.
 from __future__ import annotations
 
 import bisect
+import contextlib
 import itertools
 import math
+import queue
 import sys
 import time
 import traceback
 from collections.abc import Callable, Hashable, Iterable, Mapping, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, wait
+from concurrent.futures import Future
 from contextlib import AbstractContextManager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -402,6 +404,9 @@ class _Driver:
             # A pool's pilot is the rest of one order (its planning included).
             b = min(b, a + size) if m is None else min(b, (a // m + 1) * m)
             calls.append((job, (job.key, job.work, self.seed, a, b, self.trace, job.tilt)))
+        if self.backend.submits and len(calls) > self.backend.workers:
+            self._drain(calls, judge=False)
+            return
         if self.backend.parallel and len(calls) > self.backend.workers:
             by_key = {job.key: job for job, _ in calls}
             for key, a, b, res, elapsed, err in self.backend.map(_chunk_task,
@@ -482,46 +487,66 @@ class _Driver:
         other groups run. What is judged is the same (the prefix at each
         checkpoint), only the order of the chunks changes.
         """
-        pending: dict[Future[Any], Job] = {}
+        self._drain(self._calls(tasks), judge=True)
+        # A round with nothing to run (its pilots completed every checkpoint),
+        # or groups whose jobs still need a pilot: judged, the rest next round.
+        self._judge()
 
-        def submit(chunks: list[tuple[Job, int, int]]) -> None:
-            for j, a, b in chunks:
-                fut = self.backend.submit(_chunk_task, (j.key, j.work, self.seed, a, b,
-                                                        self.trace, j.tilt))
-                pending[fut] = j
+    def _calls(self, tasks: list[tuple[Job, int, int]]) -> list[tuple[Job, tuple[Any, ...]]]:
+        """The :func:`_chunk_task` arguments of chunks ``(job, start, stop)``."""
+        return [(j, (j.key, j.work, self.seed, a, b, self.trace, j.tilt)) for j, a, b in tasks]
+
+    def _drain(self, calls: list[tuple[Job, tuple[Any, ...]]], judge: bool) -> None:
+        """Run chunk calls on the workers (:meth:`Backend.submit`) and keep their results.
+
+        Whenever the parent is free, the chunks that completed meanwhile are
+        handed to the sink together, in one :meth:`Sink.batch` per
+        :data:`BATCH_CHUNKS` of them: one commit (one sync) per wake-up
+        instead of one per chunk. On a campaign of small points the parent's
+        commits otherwise set the pace of both workers. A run killed
+        meanwhile loses these chunks as it loses those still on the workers:
+        they run again. With ``judge``, the groups they touch are judged in
+        the same transaction and those that go on get their next chunks
+        (:meth:`_stream`). Completed futures come through a queue filled by
+        their callbacks: a wake-up costs what it hands over, not a look at
+        every chunk still pending (thousands, on a campaign).
+        """
+        pending: dict[Future[Any], Job] = {}
+        ready: queue.SimpleQueue[Future[Any]] = queue.SimpleQueue()
+
+        def submit(more: list[tuple[Job, tuple[Any, ...]]]) -> None:
+            for job, call in more:
+                fut = self.backend.submit(_chunk_task, call)
+                pending[fut] = job
+                fut.add_done_callback(ready.put)
 
         try:
-            submit(tasks)
-            submit(self._tasks(self._judge())[0])  # the groups their pilots completed
+            submit(calls)
+            if judge:
+                submit(self._calls(self._tasks(self._judge())[0]))  # completed by pilots
             while pending:
-                done, _ = wait(list(pending), return_when=FIRST_COMPLETED)
-                # The chunks that completed while the parent was busy, and the
-                # verdicts they make possible, are kept in one transaction per
-                # BATCH_CHUNKS of them: one commit (one sync) per wake-up instead
-                # of one per chunk. On a campaign of small points the parent's
-                # commits otherwise set the pace of both workers. A run killed
-                # meanwhile loses these chunks as it loses those still on the
-                # workers: they run again.
+                done = [ready.get()]
+                with contextlib.suppress(queue.Empty):
+                    while True:
+                        done.append(ready.get_nowait())
                 touched: set[Hashable] = set()
-                ready = list(done)
-                for i in range(0, len(ready), BATCH_CHUNKS):
+                going_on: list[tuple[Job, int]] = []
+                for i in range(0, len(done), BATCH_CHUNKS):
                     with self.sink.batch():
-                        for fut in ready[i:i + BATCH_CHUNKS]:
+                        for fut in done[i:i + BATCH_CHUNKS]:
                             job = pending.pop(fut)
                             _, a, b, res, elapsed, err = fut.result()
                             if not job.failed:
                                 self._accept(job, a, b, res, elapsed, err)
                             touched.add(job.group)
                             del res  # as in round(): the sink has copied what it keeps
-                        if i + BATCH_CHUNKS >= len(ready):
+                        if judge and i + BATCH_CHUNKS >= len(done):
                             going_on = self._judge(touched)
-                submit(self._tasks(going_on)[0])
+                if going_on:
+                    submit(self._calls(self._tasks(going_on)[0]))
         finally:
             for fut in pending:
                 fut.cancel()
-        # A round with nothing to run (its pilots completed every checkpoint),
-        # or groups whose jobs still need a pilot: judged, the rest next round.
-        self._judge()
 
     def _judge(self, groups: Iterable[Hashable] | None = None) -> list[tuple[Job, int]]:
         """Judge every group whose checkpoint is complete; the work of those that go on.
