@@ -285,6 +285,9 @@ class DriverRecord:
     wall_time_s: float = 0.0
 
 
+#: Least time between two updates of the progress bar's total while chunks stream in [s].
+PROGRESS_TOTAL_S = 0.5
+
 #: Most chunks the stream hands to the sink in one :meth:`Sink.batch` (a store's transaction:
 #: it bounds the ``-wal`` file, which cannot be checkpointed while a transaction is open).
 BATCH_CHUNKS = 16
@@ -340,6 +343,7 @@ class _Driver:
         self.progress = progress
         self.record = DriverRecord()
         self.groups: dict[Hashable, _Group] = {}
+        self._total_at = -math.inf  # when the progress total was last set [monotonic s]
 
     # -- bookkeeping ------------------------------------------------------
     def start(self, jobs: Sequence[Job]) -> None:
@@ -576,7 +580,12 @@ class _Driver:
                 self.sink.reserve(grp.jobs, nxt)
                 if all(j.seconds_per_replication is not None for j in grp.jobs):
                     going_on += [(j, nxt) for j in grp.jobs]
-        if self.progress is not None:
+        # The bar's total looks at every group: at most every PROGRESS_TOTAL_S
+        # while chunks stream in (thousands of groups, a judgement per wake-up).
+        now = time.monotonic()
+        if self.progress is not None and (groups is None
+                                          or now - self._total_at >= PROGRESS_TOTAL_S):
+            self._total_at = now
             self.progress.set_total(self.record.replications_run + sum(
                 _count(self._missing(j, g.target)) for g in self.groups.values()
                 for j in g.jobs))
