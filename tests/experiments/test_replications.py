@@ -137,6 +137,9 @@ class _Sink:
     def batch(self) -> contextlib.AbstractContextManager[None]:
         return contextlib.nullcontext()
 
+    def scorer(self, job: rp.Job) -> None:
+        return None
+
 
 @pytest.mark.parametrize("jobs, chunk_size", [(1, None), (2, None), (2, 7), (1, 1000)])
 def test_driver_output_is_independent_of_workers_and_chunks(jobs: int, chunk_size: int | None

@@ -225,8 +225,8 @@ class Sink(Protocol):
     def reserve(self, jobs: Sequence[Job], replications: int) -> None:
         """The group of ``jobs`` will hold replications ``0..replications-1`` (a checkpoint)."""
 
-    def add(self, job: Job, chunk: ChunkResult) -> None:
-        """Keep one chunk of records."""
+    def add(self, job: Job, chunk: Any) -> None:
+        """Keep one chunk: its records, or what :meth:`scorer` made of them."""
 
     def samples(self, job: Job, stop: int) -> Draws | Quantity:
         """Total AoI [slots], log-weight (and a pool's clusters) of replications ``0..stop-1``,
@@ -240,6 +240,9 @@ class Sink(Protocol):
 
     def batch(self) -> AbstractContextManager[None]:
         """A context whose chunks and verdicts are kept together (a store: one transaction)."""
+
+    def scorer(self, job: Job) -> Callable[[ChunkResult], Any] | None:
+        """What to keep of a chunk of ``job``, made where it runs (None: its records)."""
 
 
 class Progress(Protocol):
@@ -303,9 +306,14 @@ def error_text(e: BaseException) -> str:
 
 
 def _chunk_task(key: Hashable, work: Work, seed: int, start: int, stop: int, trace: bool,
-                tilt: Tilt | PolicyTilt | float | None = None
-                ) -> tuple[Hashable, int, int, ChunkResult | None, float, BaseException | None]:
+                tilt: Tilt | PolicyTilt | float | None = None,
+                keep: Callable[[ChunkResult], Any] | None = None
+                ) -> tuple[Hashable, int, int, Any, float, BaseException | None]:
     """Worker side: one chunk of job ``key``, timed; an error is returned, not raised.
+
+    ``keep``: what the sink keeps of the records (:meth:`Sink.scorer`), made
+    here and returned instead of them (not in the time: the sizing rule
+    times the simulation).
 
     The sink decides what a failed chunk means (a campaign records it and
     goes on with the other jobs; ``simulate`` raises it). The time is the
@@ -318,7 +326,13 @@ def _chunk_task(key: Hashable, work: Work, seed: int, start: int, stop: int, tra
         res = work.run(seed, start, stop, trace, tilt)
     except Exception as e:
         return key, start, stop, None, time.thread_time() - t0, e
-    return key, start, stop, res, time.thread_time() - t0, None
+    elapsed = time.thread_time() - t0
+    if keep is not None:
+        try:
+            return key, start, stop, keep(res), elapsed, None
+        except Exception as e:
+            return key, start, stop, None, elapsed, e
+    return key, start, stop, res, elapsed, None
 
 
 def _count(runs: Sequence[tuple[int, int]]) -> int:
@@ -407,7 +421,7 @@ class _Driver:
             m = job.per_order
             # A pool's pilot is the rest of one order (its planning included).
             b = min(b, a + size) if m is None else min(b, (a // m + 1) * m)
-            calls.append((job, (job.key, job.work, self.seed, a, b, self.trace, job.tilt)))
+            calls.append((job, self._call(job, a, b)))
         if self.backend.submits and len(calls) > self.backend.workers:
             self._drain(calls, judge=False)
             return
@@ -468,7 +482,7 @@ class _Driver:
             self._stream(tasks)
             return
         jobs = {j.key: j for j, _, _ in tasks}
-        calls = [(j.key, j.work, self.seed, a, b, self.trace, j.tilt) for j, a, b in tasks]
+        calls = [self._call(j, a, b) for j, a, b in tasks]
         results = (_chunk_task(*c) for c in calls) if serial else \
             self.backend.map(_chunk_task, calls)
         for key, a, b, res, elapsed, err in results:
@@ -498,7 +512,12 @@ class _Driver:
 
     def _calls(self, tasks: list[tuple[Job, int, int]]) -> list[tuple[Job, tuple[Any, ...]]]:
         """The :func:`_chunk_task` arguments of chunks ``(job, start, stop)``."""
-        return [(j, (j.key, j.work, self.seed, a, b, self.trace, j.tilt)) for j, a, b in tasks]
+        return [(j, self._call(j, a, b)) for j, a, b in tasks]
+
+    def _call(self, job: Job, start: int, stop: int) -> tuple[Any, ...]:
+        """The :func:`_chunk_task` arguments of replications ``start..stop-1`` of ``job``."""
+        return (job.key, job.work, self.seed, start, stop, self.trace, job.tilt,
+                self.sink.scorer(job))
 
     def _drain(self, calls: list[tuple[Job, tuple[Any, ...]]], judge: bool) -> None:
         """Run chunk calls on the workers (:meth:`Backend.submit`) and keep their results.

@@ -24,9 +24,11 @@ was given.
 
 from __future__ import annotations
 
+import functools
 from abc import ABC, abstractmethod
-from collections.abc import Hashable, Mapping, Sequence
+from collections.abc import Callable, Hashable, Mapping, Sequence
 from contextlib import AbstractContextManager, nullcontext
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -40,7 +42,7 @@ from aoi_des.experiments.stats.pairing import Pairing
 from aoi_des.experiments.stats.samples import Accumulated, PolicySamples, Rows
 from aoi_des.experiments.store.store import CampaignStore
 
-__all__ = ["COLUMNS", "MemorySink", "Sink", "StoreSink"]
+__all__ = ["COLUMNS", "MemorySink", "ScoredChunk", "Sink", "StoreSink", "score_chunk"]
 
 COLUMNS = ("replication", "total_aoi", "task_aoi", "peak_aoi", "attempted", "successful",
            "delivered", "log_weight")
@@ -58,6 +60,37 @@ def _point(job_or_group: Any) -> int:
     """The campaign point of a job (its group), or a group itself."""
     group: Any = job_or_group.group if isinstance(job_or_group, Job) else job_or_group
     return int(group)
+
+
+@dataclass(frozen=True)
+class ScoredChunk:
+    """What a summary sink keeps of a chunk (:func:`score_chunk`).
+
+    Its replications ``start..stop-1``, engine and orders, its
+    :class:`~aoi_des.experiments.stats.accumulators.JobSummary` and the
+    scores of its totals (for the paired differences).
+    """
+
+    start: int
+    stop: int
+    engine: str
+    orders: tuple[OrderInfo, ...] | None
+    summary: JobSummary
+    scores: np.ndarray = field(repr=False)
+
+    def __len__(self) -> int:
+        return self.stop - self.start
+
+
+def score_chunk(chunk: ChunkResult, estimator: SampleEstimator,
+                task_baselines: Sequence[float] | None, per_order: int | None) -> ScoredChunk:
+    """:func:`~aoi_des.experiments.stats.accumulators.job_summary` of a chunk, with what a
+    summary sink keeps of its records (a worker's task: module level, pickled by reference)."""
+    summary, y = job_summary(chunk, estimator, task_baselines, per_order)
+    n = len(chunk)
+    start = int(chunk.replication[0]) if n else 0
+    stop = int(chunk.replication[-1]) + 1 if n else 0
+    return ScoredChunk(start, stop, chunk.engine, chunk.orders, summary, y)
 
 
 def _by_group(jobs: Sequence[Job]) -> dict[Hashable, list[Job]]:
@@ -103,21 +136,40 @@ class Sink(ABC):
             if group not in self._joined:
                 self._join(group, members)
 
-    def add(self, job: Job, chunk: ChunkResult) -> None:
-        """Keep one chunk: its rows, or its accumulators and the pairs it completes."""
+    def scorer(self, job: Job) -> Callable[[ChunkResult], ScoredChunk] | None:
+        """What a summary sink keeps of a chunk of ``job``, computed where the chunk runs.
+
+        ``scorer(job)(chunk)`` is :func:`score_chunk` of the chunk for the job's
+        estimator: a worker returns that instead of the chunk's records, so
+        that the parent, which keeps the chunks of every worker, only pairs
+        and stores them (on a campaign of small points the parent's scoring
+        otherwise sets the pace of both workers). None with rows.
+        """
         if self.keep == "rows":
+            return None
+        return functools.partial(score_chunk, estimator=job.estimator,
+                                 task_baselines=self.task_baselines.get(job.key),
+                                 per_order=job.per_order)
+
+    def add(self, job: Job, chunk: ChunkResult | ScoredChunk) -> None:
+        """Keep one chunk: its rows, or its accumulators and the pairs it completes.
+
+        ``chunk``: its records, or with accumulators what :meth:`scorer` made of them.
+        """
+        if self.keep == "rows":
+            if not isinstance(chunk, ChunkResult):
+                raise TypeError("a sink of rows keeps a chunk's records")
             self._put_rows(job, chunk)
             return
-        summary, y = job_summary(chunk, job.estimator, self.task_baselines.get(job.key),
-                                 job.per_order)
+        scored = chunk if isinstance(chunk, ScoredChunk) else score_chunk(
+            chunk, job.estimator, self.task_baselines.get(job.key), job.per_order)
         folds: list[Fold] = []
         kept: list[Hashable] = []
         released: list[tuple[Hashable, int]] = []
-        if len(chunk):
-            folds, kept, released = self.pairing.add(job.group, job.key,
-                                                     int(chunk.replication[0]), y,
-                                                     summary.total.shift)
-        self._put_summary(job, chunk, summary, folds, y if kept else None, released)
+        if len(scored):
+            folds, kept, released = self.pairing.add(job.group, job.key, scored.start,
+                                                     scored.scores, scored.summary.total.shift)
+        self._put_summary(job, scored, folds, scored.scores if kept else None, released)
 
     def samples(self, job: Job, stop: int) -> Draws | Quantity:
         """What the stopping rule judges: replications ``0..stop-1`` of the job."""
@@ -195,9 +247,9 @@ class Sink(ABC):
     def _put_rows(self, job: Job, chunk: ChunkResult) -> None: ...
 
     @abstractmethod
-    def _put_summary(self, job: Job, chunk: ChunkResult, summary: JobSummary,
-                     folds: list[Fold], waiting: np.ndarray | None,
-                     released: list[tuple[Hashable, int]]) -> None: ...
+    def _put_summary(self, job: Job, chunk: ScoredChunk, folds: list[Fold],
+                     waiting: np.ndarray | None, released: list[tuple[Hashable, int]]
+                     ) -> None: ...
 
     @abstractmethod
     def _totals(self, job: Job, stop: int) -> tuple[np.ndarray, np.ndarray]: ...
@@ -272,7 +324,7 @@ class MemorySink(Sink):
         for j in jobs:
             self.capacity[j.key] = max(replications, self.capacity.get(j.key, 0))
 
-    def _keep_orders(self, key: Hashable, chunk: ChunkResult) -> None:
+    def _keep_orders(self, key: Hashable, chunk: ChunkResult | ScoredChunk) -> None:
         self.engine[key] = chunk.engine
         if chunk.orders is not None:
             self.orders.setdefault(key, {}).update((o.order, o) for o in chunk.orders)
@@ -292,11 +344,12 @@ class MemorySink(Sink):
             self.traces.setdefault(job.key, {}).update(zip(range(a, b), chunk.traces,
                                                            strict=True))
 
-    def _put_summary(self, job: Job, chunk: ChunkResult, summary: JobSummary,
-                     folds: list[Fold], waiting: np.ndarray | None,
-                     released: list[tuple[Hashable, int]]) -> None:
+    def _put_summary(self, job: Job, chunk: ScoredChunk, folds: list[Fold],
+                     waiting: np.ndarray | None, released: list[tuple[Hashable, int]]
+                     ) -> None:
         self._keep_orders(job.key, chunk)
         have = self.summaries.get(job.key)
+        summary = chunk.summary
         self.summaries[job.key] = summary if have is None else have.merge(summary)
         for a, b, _, _, q in folds:
             have_q = self.pairs.get((a, b))
@@ -392,13 +445,12 @@ class StoreSink(Sink):
     def _put_rows(self, job: Job, chunk: ChunkResult) -> None:
         self.store.rows.add_chunk(_point(job), _policy(job.key), chunk)
 
-    def _put_summary(self, job: Job, chunk: ChunkResult, summary: JobSummary,
-                     folds: list[Fold], waiting: np.ndarray | None,
-                     released: list[tuple[Hashable, int]]) -> None:
-        start = int(chunk.replication[0]) if len(chunk) else 0
-        stop = int(chunk.replication[-1]) + 1 if len(chunk) else 0
+    def _put_summary(self, job: Job, chunk: ScoredChunk, folds: list[Fold],
+                     waiting: np.ndarray | None, released: list[tuple[Hashable, int]]
+                     ) -> None:
+        summary = chunk.summary
         self.store.accumulators.add_summary(
-            _point(job), _policy(job.key), start, stop, chunk.engine, summary,
+            _point(job), _policy(job.key), chunk.start, chunk.stop, chunk.engine, summary,
             chunk.orders or (), [(_policy(a), _policy(b), s0, s1, q) for a, b, s0, s1, q in folds],
             None if waiting is None else (waiting, summary.total.shift),
             [(_policy(k), a) for k, a in released])
