@@ -215,7 +215,10 @@ class FloatMoments:
             return cls()
         mean = float(np.mean(y))
         d = y - mean
-        return cls(int(y.size), mean, float(np.dot(d, d)), float(np.sum(d * d * d)))
+        # numpy's pairwise sums, not BLAS's dot: a threaded dot splits the sum by
+        # thread, so its last bits depended on the threads of the process that
+        # scored the chunk (the parent's, or a worker's one).
+        return cls(int(y.size), mean, float(np.sum(d * d)), float(np.sum(d * d * d)))
 
     def merge(self, other: IntMoments | FloatMoments) -> FloatMoments:
         o = other.to_float() if isinstance(other, IntMoments) else other

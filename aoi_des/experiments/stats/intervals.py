@@ -271,7 +271,7 @@ def estimate(values: Any, confidence: float = 0.95) -> Estimate:
     gamma = math.nan
     if n >= 3:
         d = x - mean
-        gamma = skewness(n, float(np.dot(d, d)), float(np.sum(d * d * d)))
+        gamma = skewness(n, float(np.sum(d * d)), float(np.sum(d * d * d)))  # as FloatMoments
     return moments_estimate(n, mean, std, confidence, gamma)
 
 
@@ -311,9 +311,10 @@ def _own_estimate(x: NDArray[np.float64], confidence: float) -> Estimate:
     std = gamma = math.nan
     if n >= 2:
         d = np.subtract(x, mean, out=x)
-        std = math.sqrt(_power_sum(d, 2, 0, n) / (n - 1))
+        s2 = _power_sum(d, 2, 0, n)
+        std = math.sqrt(s2 / (n - 1))
         if n >= 3:
-            gamma = skewness(n, float(np.dot(d, d)), _power_sum(d, 3, 0, n))
+            gamma = skewness(n, s2, _power_sum(d, 3, 0, n))
     return moments_estimate(n, mean, std, confidence, gamma)
 
 
