@@ -40,13 +40,16 @@ the results: replication ``r`` depends only on ``(seed, r)``.
 from __future__ import annotations
 
 import bisect
+import contextlib
 import itertools
 import math
+import queue
 import sys
 import time
 import traceback
 from collections.abc import Callable, Hashable, Iterable, Mapping, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, wait
+from concurrent.futures import Future
+from contextlib import AbstractContextManager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -63,7 +66,7 @@ from aoi_des.experiments.stats.intervals import Estimate
 from aoi_des.experiments.stats.stopping import ReplicationRule
 from aoi_des.experiments.store.store import index_runs
 
-__all__ = ["SERIAL_BELOW_S", "Done", "DriverRecord", "Job", "Sink", "error_text",
+__all__ = ["BATCH_CHUNKS", "SERIAL_BELOW_S", "Done", "DriverRecord", "Job", "Sink", "error_text",
            "point_jobs", "run_replications"]
 
 #: Below this estimated remaining work [s] a round runs in-process.
@@ -222,8 +225,8 @@ class Sink(Protocol):
     def reserve(self, jobs: Sequence[Job], replications: int) -> None:
         """The group of ``jobs`` will hold replications ``0..replications-1`` (a checkpoint)."""
 
-    def add(self, job: Job, chunk: ChunkResult) -> None:
-        """Keep one chunk of records."""
+    def add(self, job: Job, chunk: Any) -> None:
+        """Keep one chunk: its records, or what :meth:`scorer` made of them."""
 
     def samples(self, job: Job, stop: int) -> Draws | Quantity:
         """Total AoI [slots], log-weight (and a pool's clusters) of replications ``0..stop-1``,
@@ -234,6 +237,12 @@ class Sink(Protocol):
 
     def fail(self, job: Job, start: int, stop: int, error: BaseException) -> None:
         """A chunk failed: record it (the job is then dropped) or raise to stop the run."""
+
+    def batch(self) -> AbstractContextManager[None]:
+        """A context whose chunks and verdicts are kept together (a store: one transaction)."""
+
+    def scorer(self, job: Job) -> Callable[[ChunkResult], Any] | None:
+        """What to keep of a chunk of ``job``, made where it runs (None: its records)."""
 
 
 class Progress(Protocol):
@@ -279,6 +288,14 @@ class DriverRecord:
     wall_time_s: float = 0.0
 
 
+#: Least time between two updates of the progress bar's total while chunks stream in [s].
+PROGRESS_TOTAL_S = 0.5
+
+#: Most chunks the stream hands to the sink in one :meth:`Sink.batch` (a store's transaction:
+#: it bounds the ``-wal`` file, which cannot be checkpointed while a transaction is open).
+BATCH_CHUNKS = 16
+
+
 def error_text(e: BaseException) -> str:
     """One line describing an error: the message of a user error, else type and location."""
     if isinstance(e, AoiDesError):
@@ -289,9 +306,14 @@ def error_text(e: BaseException) -> str:
 
 
 def _chunk_task(key: Hashable, work: Work, seed: int, start: int, stop: int, trace: bool,
-                tilt: Tilt | PolicyTilt | float | None = None
-                ) -> tuple[Hashable, int, int, ChunkResult | None, float, BaseException | None]:
+                tilt: Tilt | PolicyTilt | float | None = None,
+                keep: Callable[[ChunkResult], Any] | None = None
+                ) -> tuple[Hashable, int, int, Any, float, BaseException | None]:
     """Worker side: one chunk of job ``key``, timed; an error is returned, not raised.
+
+    ``keep``: what the sink keeps of the records (:meth:`Sink.scorer`), made
+    here and returned instead of them (not in the time: the sizing rule
+    times the simulation).
 
     The sink decides what a failed chunk means (a campaign records it and
     goes on with the other jobs; ``simulate`` raises it). The time is the
@@ -304,7 +326,13 @@ def _chunk_task(key: Hashable, work: Work, seed: int, start: int, stop: int, tra
         res = work.run(seed, start, stop, trace, tilt)
     except Exception as e:
         return key, start, stop, None, time.thread_time() - t0, e
-    return key, start, stop, res, time.thread_time() - t0, None
+    elapsed = time.thread_time() - t0
+    if keep is not None:
+        try:
+            return key, start, stop, keep(res), elapsed, None
+        except Exception as e:
+            return key, start, stop, None, elapsed, e
+    return key, start, stop, res, elapsed, None
 
 
 def _count(runs: Sequence[tuple[int, int]]) -> int:
@@ -329,6 +357,7 @@ class _Driver:
         self.progress = progress
         self.record = DriverRecord()
         self.groups: dict[Hashable, _Group] = {}
+        self._total_at = -math.inf  # when the progress total was last set [monotonic s]
 
     # -- bookkeeping ------------------------------------------------------
     def start(self, jobs: Sequence[Job]) -> None:
@@ -392,7 +421,10 @@ class _Driver:
             m = job.per_order
             # A pool's pilot is the rest of one order (its planning included).
             b = min(b, a + size) if m is None else min(b, (a // m + 1) * m)
-            calls.append((job, (job.key, job.work, self.seed, a, b, self.trace, job.tilt)))
+            calls.append((job, self._call(job, a, b)))
+        if self.backend.submits and len(calls) > self.backend.workers:
+            self._drain(calls, judge=False)
+            return
         if self.backend.parallel and len(calls) > self.backend.workers:
             by_key = {job.key: job for job, _ in calls}
             for key, a, b, res, elapsed, err in self.backend.map(_chunk_task,
@@ -450,7 +482,7 @@ class _Driver:
             self._stream(tasks)
             return
         jobs = {j.key: j for j, _, _ in tasks}
-        calls = [(j.key, j.work, self.seed, a, b, self.trace, j.tilt) for j, a, b in tasks]
+        calls = [self._call(j, a, b) for j, a, b in tasks]
         results = (_chunk_task(*c) for c in calls) if serial else \
             self.backend.map(_chunk_task, calls)
         for key, a, b, res, elapsed, err in results:
@@ -473,41 +505,84 @@ class _Driver:
         other groups run. What is judged is the same (the prefix at each
         checkpoint), only the order of the chunks changes.
         """
-        pending: dict[Future[Any], Job] = {}
-
-        def submit(chunks: list[tuple[Job, int, int]]) -> None:
-            for j, a, b in chunks:
-                fut = self.backend.submit(_chunk_task, (j.key, j.work, self.seed, a, b,
-                                                        self.trace, j.tilt))
-                pending[fut] = j
-
-        try:
-            submit(tasks)
-            while pending:
-                done, _ = wait(list(pending), return_when=FIRST_COMPLETED)
-                for fut in done:
-                    job = pending.pop(fut)
-                    _, a, b, res, elapsed, err = fut.result()
-                    if not job.failed:
-                        self._accept(job, a, b, res, elapsed, err)
-                    del res  # as in round(): the sink has copied what it keeps
-                submit(self._tasks(self._judge())[0])
-        finally:
-            for fut in pending:
-                fut.cancel()
+        self._drain(self._calls(tasks), judge=True)
         # A round with nothing to run (its pilots completed every checkpoint),
         # or groups whose jobs still need a pilot: judged, the rest next round.
         self._judge()
 
-    def _judge(self) -> list[tuple[Job, int]]:
+    def _calls(self, tasks: list[tuple[Job, int, int]]) -> list[tuple[Job, tuple[Any, ...]]]:
+        """The :func:`_chunk_task` arguments of chunks ``(job, start, stop)``."""
+        return [(j, self._call(j, a, b)) for j, a, b in tasks]
+
+    def _call(self, job: Job, start: int, stop: int) -> tuple[Any, ...]:
+        """The :func:`_chunk_task` arguments of replications ``start..stop-1`` of ``job``."""
+        return (job.key, job.work, self.seed, start, stop, self.trace, job.tilt,
+                self.sink.scorer(job))
+
+    def _drain(self, calls: list[tuple[Job, tuple[Any, ...]]], judge: bool) -> None:
+        """Run chunk calls on the workers (:meth:`Backend.submit`) and keep their results.
+
+        Whenever the parent is free, the chunks that completed meanwhile are
+        handed to the sink together, in one :meth:`Sink.batch` per
+        :data:`BATCH_CHUNKS` of them: one commit (one sync) per wake-up
+        instead of one per chunk. On a campaign of small points the parent's
+        commits otherwise set the pace of both workers. A run killed
+        meanwhile loses these chunks as it loses those still on the workers:
+        they run again. With ``judge``, the groups they touch are judged in
+        the same transaction and those that go on get their next chunks
+        (:meth:`_stream`). Completed futures come through a queue filled by
+        their callbacks: a wake-up costs what it hands over, not a look at
+        every chunk still pending (thousands, on a campaign).
+        """
+        pending: dict[Future[Any], Job] = {}
+        ready: queue.SimpleQueue[Future[Any]] = queue.SimpleQueue()
+
+        def submit(more: list[tuple[Job, tuple[Any, ...]]]) -> None:
+            for job, call in more:
+                fut = self.backend.submit(_chunk_task, call)
+                pending[fut] = job
+                fut.add_done_callback(ready.put)
+
+        try:
+            submit(calls)
+            if judge:
+                submit(self._calls(self._tasks(self._judge())[0]))  # completed by pilots
+            while pending:
+                done = [ready.get()]
+                with contextlib.suppress(queue.Empty):
+                    while True:
+                        done.append(ready.get_nowait())
+                touched: set[Hashable] = set()
+                going_on: list[tuple[Job, int]] = []
+                for i in range(0, len(done), BATCH_CHUNKS):
+                    with self.sink.batch():
+                        for fut in done[i:i + BATCH_CHUNKS]:
+                            job = pending.pop(fut)
+                            _, a, b, res, elapsed, err = fut.result()
+                            if not job.failed:
+                                self._accept(job, a, b, res, elapsed, err)
+                            touched.add(job.group)
+                            del res  # as in round(): the sink has copied what it keeps
+                        if judge and i + BATCH_CHUNKS >= len(done):
+                            going_on = self._judge(touched)
+                if going_on:
+                    submit(self._calls(self._tasks(going_on)[0]))
+        finally:
+            for fut in pending:
+                fut.cancel()
+
+    def _judge(self, groups: Iterable[Hashable] | None = None) -> list[tuple[Job, int]]:
         """Judge every group whose checkpoint is complete; the work of those that go on.
 
-        Returns the ``(job, next checkpoint)`` of the groups given a next
-        checkpoint whose jobs all have a time estimate (their chunks can be
-        cut at once).
+        ``groups``: only these (those whose chunks just completed: no other
+        group's checkpoint can have completed since the last judgement);
+        default: all. Returns the ``(job, next checkpoint)`` of the groups
+        given a next checkpoint whose jobs all have a time estimate (their
+        chunks can be cut at once).
         """
         going_on: list[tuple[Job, int]] = []
-        for g in list(self.groups):
+        for g in (list(self.groups) if groups is None else
+                  [g for g in self.groups if g in groups]):
             grp = self.groups[g]
             grp.jobs = [j for j in grp.jobs if not j.failed]
             if not grp.jobs:
@@ -524,7 +599,12 @@ class _Driver:
                 self.sink.reserve(grp.jobs, nxt)
                 if all(j.seconds_per_replication is not None for j in grp.jobs):
                     going_on += [(j, nxt) for j in grp.jobs]
-        if self.progress is not None:
+        # The bar's total looks at every group: at most every PROGRESS_TOTAL_S
+        # while chunks stream in (thousands of groups, a judgement per wake-up).
+        now = time.monotonic()
+        if self.progress is not None and (groups is None
+                                          or now - self._total_at >= PROGRESS_TOTAL_S):
+            self._total_at = now
             self.progress.set_total(self.record.replications_run + sum(
                 _count(self._missing(j, g.target)) for g in self.groups.values()
                 for j in g.jobs))
