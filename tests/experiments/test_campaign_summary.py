@@ -209,7 +209,7 @@ def test_export_of_a_summary_store_is_refused_in_one_line(tmp_path: Path) -> Non
 # --------------------------------------------------------------------------- #
 # resume
 # --------------------------------------------------------------------------- #
-@pytest.mark.parametrize("after", [pytest.param(1, marks=pytest.mark.slow), 3,
+@pytest.mark.parametrize("after", [pytest.param(1, marks=pytest.mark.slow), 4,
                                    pytest.param(5, marks=pytest.mark.slow),
                                    pytest.param(8, marks=pytest.mark.slow)])
 def test_a_run_stopped_after_any_chunk_resumes_to_the_same_accumulators(
@@ -242,7 +242,7 @@ def test_a_run_stopped_after_any_chunk_resumes_to_the_same_accumulators(
     a, b = campaign_summary(ref), campaign_summary(path)
     assert_close(a, b, STATS)
     pd.testing.assert_frame_equal(a[EXACT].astype(object), b[EXACT].astype(object))
-    if after == 3:  # the policies were out of step: scores waited in the store
+    if after == 4:  # the policies were out of step: scores waited in the store
         assert calls["pending"] > 0
 
 

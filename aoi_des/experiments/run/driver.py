@@ -22,7 +22,8 @@ Chunk sizing (one rule)
 -----------------------
 A job without a time estimate first runs a pilot chunk
 (:data:`~aoi_des.engines.work.PILOT` replications for its engine, at most
-its checkpoint, a pool's the rest of one order; the results are kept) and
+its checkpoint, a pool's as many whole orders, the rest of one at least; the
+results are kept) and
 is timed: in-process, or on the workers when more jobs than workers need
 one (a campaign's points). Then every round cuts the missing work ``W`` (seconds, from
 the measured CPU seconds per replication of each job) into chunks of
@@ -66,8 +67,8 @@ from aoi_des.experiments.stats.intervals import Estimate
 from aoi_des.experiments.stats.stopping import ReplicationRule
 from aoi_des.experiments.store.store import index_runs
 
-__all__ = ["BATCH_CHUNKS", "SERIAL_BELOW_S", "Done", "DriverRecord", "Job", "Sink", "error_text",
-           "point_jobs", "run_replications"]
+__all__ = ["BATCH_CHUNKS", "GROUP_COMMIT_S", "SERIAL_BELOW_S", "Done", "DriverRecord", "Job",
+           "Sink", "error_text", "point_jobs", "run_replications"]
 
 #: Below this estimated remaining work [s] a round runs in-process.
 SERIAL_BELOW_S = 0.3
@@ -294,6 +295,8 @@ PROGRESS_TOTAL_S = 0.5
 #: Most chunks the stream hands to the sink in one :meth:`Sink.batch` (a store's transaction:
 #: it bounds the ``-wal`` file, which cannot be checkpointed while a transaction is open).
 BATCH_CHUNKS = 16
+#: Longest time such a transaction of completed chunks stays open before its commit [s].
+GROUP_COMMIT_S = 0.25
 
 
 def error_text(e: BaseException) -> str:
@@ -419,8 +422,11 @@ class _Driver:
             size = PILOT.get(job.work.engine, PILOT["des"])
             a, b = missing[0]
             m = job.per_order
-            # A pool's pilot is the rest of one order (its planning included).
-            b = min(b, a + size) if m is None else min(b, (a // m + 1) * m)
+            # A pool's pilot is whole orders (their planning included): the rest
+            # of one at least, up to the engine's pilot size (a campaign of small
+            # points then runs a pool's checkpoint in one chunk, as a plan's).
+            b = min(b, a + size) if m is None else \
+                min(b, max((a // m + 1) * m, -(-(a + size) // m) * m))
             calls.append((job, self._call(job, a, b)))
         if self.backend.submits and len(calls) > self.backend.workers:
             self._drain(calls, judge=False)
@@ -522,20 +528,23 @@ class _Driver:
     def _drain(self, calls: list[tuple[Job, tuple[Any, ...]]], judge: bool) -> None:
         """Run chunk calls on the workers (:meth:`Backend.submit`) and keep their results.
 
-        Whenever the parent is free, the chunks that completed meanwhile are
-        handed to the sink together, in one :meth:`Sink.batch` per
-        :data:`BATCH_CHUNKS` of them: one commit (one sync) per wake-up
-        instead of one per chunk. On a campaign of small points the parent's
-        commits otherwise set the pace of both workers. A run killed
-        meanwhile loses these chunks as it loses those still on the workers:
-        they run again. With ``judge``, the groups they touch are judged in
-        the same transaction and those that go on get their next chunks
+        The chunks are handed to the sink as they complete, in transactions
+        (:meth:`Sink.batch`) that each stay open at most :data:`GROUP_COMMIT_S`
+        and hold at most :data:`BATCH_CHUNKS` chunks: a few commits (syncs)
+        a second instead of one per chunk. On a campaign of small points the
+        parent's commits otherwise set the pace of both workers (a sync costs
+        some milliseconds; a point's chunk often less). A run killed meanwhile
+        loses the chunks of the open transaction as it loses those still on
+        the workers: they run again. With ``judge``, the groups they touch are
+        judged in the transaction and those that go on get their next chunks
         (:meth:`_stream`). Completed futures come through a queue filled by
         their callbacks: a wake-up costs what it hands over, not a look at
         every chunk still pending (thousands, on a campaign).
         """
         pending: dict[Future[Any], Job] = {}
         ready: queue.SimpleQueue[Future[Any]] = queue.SimpleQueue()
+        tx: contextlib.ExitStack | None = None  # the open transaction
+        opened, kept = 0.0, 0
 
         def submit(more: list[tuple[Job, tuple[Any, ...]]]) -> None:
             for job, call in more:
@@ -543,30 +552,61 @@ class _Driver:
                 pending[fut] = job
                 fut.add_done_callback(ready.put)
 
+        def hold() -> None:
+            nonlocal tx, opened, kept
+            if tx is None:
+                tx = contextlib.ExitStack()
+                tx.enter_context(self.sink.batch())
+                opened, kept = time.monotonic(), 0
+
+        def commit() -> None:
+            nonlocal tx
+            if tx is not None:
+                stack, tx = tx, None
+                stack.close()
+
         try:
             submit(calls)
             if judge:
                 submit(self._calls(self._tasks(self._judge())[0]))  # completed by pilots
             while pending:
-                done = [ready.get()]
+                wait_s = None if tx is None else max(0.0, opened + GROUP_COMMIT_S
+                                                     - time.monotonic())
+                try:
+                    done = [ready.get(timeout=wait_s)]
+                except queue.Empty:  # nothing more within the transaction's time
+                    commit()
+                    continue
                 with contextlib.suppress(queue.Empty):
                     while True:
                         done.append(ready.get_nowait())
                 touched: set[Hashable] = set()
+                for fut in done:
+                    hold()
+                    job = pending.pop(fut)
+                    _, a, b, res, elapsed, err = fut.result()
+                    if not job.failed:
+                        self._accept(job, a, b, res, elapsed, err)
+                    touched.add(job.group)
+                    del res  # as in round(): the sink has copied what it keeps
+                    kept += 1
+                    if kept >= BATCH_CHUNKS:
+                        commit()
                 going_on: list[tuple[Job, int]] = []
-                for i in range(0, len(done), BATCH_CHUNKS):
-                    with self.sink.batch():
-                        for fut in done[i:i + BATCH_CHUNKS]:
-                            job = pending.pop(fut)
-                            _, a, b, res, elapsed, err = fut.result()
-                            if not job.failed:
-                                self._accept(job, a, b, res, elapsed, err)
-                            touched.add(job.group)
-                            del res  # as in round(): the sink has copied what it keeps
-                        if judge and i + BATCH_CHUNKS >= len(done):
-                            going_on = self._judge(touched)
+                if judge:
+                    hold()
+                    going_on = self._judge(touched)
+                if time.monotonic() - opened >= GROUP_COMMIT_S:
+                    commit()
                 if going_on:
                     submit(self._calls(self._tasks(going_on)[0]))
+            commit()
+        except BaseException:
+            if tx is not None:  # roll back: a chunk may be half written
+                stack, tx = tx, None
+                with contextlib.suppress(BaseException):
+                    stack.__exit__(*sys.exc_info())
+            raise
         finally:
             for fut in pending:
                 fut.cancel()
