@@ -345,24 +345,6 @@ def test_points_that_differ_only_in_the_horizon_are_planned_together() -> None:
         assert b1 == b2 and len(b1) >= 1  # the same payloads, encoded on the worker
 
 
-def test_scenarios_built_on_the_workers_are_those_built_in_process(
-        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    c = campaign_from_dict(doc(
-        overrides={"timing.horizon_slots": 2000},
-        grid={"radio.snr_threshold_db": [10.0, 80.0, "x", 12.0, 14.0],
-              "uav.min_height_m": [50.0, 60.0]}))
-    serial = runner._check_resources(c, tmp_path / "a.sqlite", "loky", 1)
-    monkeypatch.setattr(runner, "PARALLEL_BUILD_POINTS", 2)
-    parallel = runner._check_resources(c, tmp_path / "b.sqlite", "loky", 2)
-    # The invalid points (unreachable 80 dB, a string) are left out by both.
-    assert list(parallel) == list(serial) == [0, 1, 6, 7, 8, 9]
-    for i, sc in serial.items():
-        assert parallel[i] == sc and parallel[i].to_dict() == sc.to_dict()
-        # The best SNR of the envelope comes along with the scenario, equal to the bit.
-        (a, pa), (b, pb) = parallel[i].__dict__["_best_snr"], sc.__dict__["_best_snr"]
-        assert a == b and pa.tobytes() == pb.tobytes()
-
-
 def test_a_pickled_scenario_keeps_its_best_snr() -> None:
     import pickle
 

@@ -244,7 +244,7 @@ def run_campaign(
     # leaves no file).
     path = Path(store_path)
     kind = check_file(path)
-    scenarios = _check_resources(campaign, path, backend, n_jobs)
+    scenarios = _check_resources(campaign, path)
 
     grown: list[str] = []
 
@@ -295,50 +295,21 @@ def run_campaign(
     return rec
 
 
-#: Fewest points whose scenarios are built on the loky workers rather than in-process.
-PARALLEL_BUILD_POINTS = 200
-
-
-def _build_scenarios(campaign: Campaign, indices: Sequence[int]
-                     ) -> list[tuple[int, Scenario | None]]:
-    """The validated scenarios of some points (None: invalid, recorded by the run); a task."""
-    out: list[tuple[int, Scenario | None]] = []
-    for i in indices:
-        try:
-            out.append((i, campaign.scenario_for(campaign.points[i])))
-        except Exception:  # recorded as a failed point by the run
-            out.append((i, None))
-    return out
-
-
-def _check_resources(campaign: Campaign, path: Path, backend: str = "loky",
-                     n_jobs: int | None = None) -> dict[int, Scenario]:
+def _check_resources(campaign: Campaign, path: Path) -> dict[int, Scenario]:
     """Refuse, before any work, a campaign that would not fit in memory or on disk.
 
     Returns the points' valid scenarios (built once: validating a scenario
     searches its envelope for the best SNR, which the scenario then carries
-    to the workers). A loky campaign of at least :data:`PARALLEL_BUILD_POINTS`
-    points builds them on the worker processes (some 4 ms a point: 12 s of
-    the claims atlas in one process), which the run then keeps.
+    to the workers). Built in this process: built on the two loky workers
+    instead, the 3000 points of the claims atlas took longer (16 s against
+    11 s, the workers' start and the transfers included).
     """
-    n = len(campaign.points)
-    workers = resolve_jobs(-1 if n_jobs is None else n_jobs) if backend == "loky" else 1
-    tasks: list[tuple[Campaign, list[int]]] = []
-    if workers > 1 and n >= PARALLEL_BUILD_POINTS:
-        # Consecutive points (a grid's last axis, often the horizon, varies
-        # fastest) share their layout and so their best-SNR search in a worker.
-        size = -(-n // (4 * workers))
-        tasks = [(campaign, list(range(a, min(n, a + size)))) for a in range(0, n, size)]
     built: dict[int, Scenario] = {}
-    if tasks:
-        with open_backend("loky", workers) as be:
-            for part in be.map(_build_scenarios, tasks):
-                built.update((i, sc) for i, sc in part if sc is not None)
-        built = dict(sorted(built.items()))
-    else:
-        for i, sc in _build_scenarios(campaign, range(n)):
-            if sc is not None:
-                built[i] = sc
+    for p in campaign.points:
+        try:
+            built[p.index] = campaign.scenario_for(p)
+        except Exception:  # recorded as a failed point by the run
+            continue
     scenarios = list(built.values())
     rule = campaign.rule
     if campaign.keep == "summary":  # memory and store independent of the replication count
