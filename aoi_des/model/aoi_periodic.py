@@ -27,8 +27,10 @@ from aoi_des.model.aoi import baseline_total, int_scalar, real_scalar
 __all__ = ["periodic_expected_total_aoi", "periodic_long_run_average_aoi"]
 
 #: Below this success probability the periodic closed form is evaluated term by
-#: term (see :func:`periodic_expected_total_aoi`).
-_SMALL_PROBABILITY = 1e-4
+#: term (see :func:`periodic_expected_total_aoi`). The series' closed sums lose about
+#: ``eps / P^2`` to cancellation: at 1e-4 (the bound before) 2e-9 relative on one
+#: update (``P = 1.07e-4``, found by the property test), at 1e-2 below 1e-11.
+_SMALL_PROBABILITY = 1e-2
 
 
 def _periodic_args(period: int, delay: int, probability: float) -> tuple[int, int, float]:
@@ -68,7 +70,7 @@ def periodic_expected_total_aoi(
                                = (1 - (K'+1) q^{K'} + K' q^{K'+1}) / P^2
 
     (all sums over ``k = 1..K'``). ``P = 0`` gives the baseline
-    ``T (T + 1) / 2 + a0 T`` (no drop). For ``0 < P < 1e-4`` the last two lines
+    ``T (T + 1) / 2 + a0 T`` (no drop). For ``0 < P < 1e-2`` the last two lines
     lose precision to cancellation, so the same sum ``sum_k drop_k w_k`` is
     evaluated term by term with ``drop_k = D (1 - q^k) + P a0 q^{k-1}`` and
     ``1 - q^k = -expm1(k log1p(-P))``.
