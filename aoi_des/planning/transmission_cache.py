@@ -273,6 +273,14 @@ class TransmissionCache:
                        max_slots: int) -> TransmissionProfile | None:
         """:meth:`profile`'s answer when a stored flight covers the request, else None
         (nothing flown; a stored flight found counts as a hit, as :meth:`profile` counts it)."""
+        _, prof, covers = self._lookup(scenario, start_m, need_bits, max_slots)
+        return prof if covers else None
+
+    def _lookup(self, scenario: Scenario, start_m: FloatArray, need_bits: float,
+                max_slots: int) -> tuple[tuple[float, float, float],
+                                         TransmissionProfile | None, bool]:
+        """The key of ``start_m``, its stored flight (if any) and whether it covers the
+        request (then counted as a hit and made the most recently used)."""
         if scenario is not self._scenario:
             self._bind(scenario)
         x = start_m.tolist() if isinstance(start_m, np.ndarray) else start_m
@@ -281,8 +289,8 @@ class TransmissionCache:
         if prof is not None and prof.covers(need_bits, max_slots):
             self.hits += 1
             self._profiles.move_to_end(key)
-            return prof
-        return None
+            return key, prof, True
+        return key, prof, False
 
     def profile(self, scenario: Scenario, start_m: FloatArray, need_bits: float,
                 max_slots: int, *, give_up: bool = False) -> TransmissionProfile:
@@ -296,14 +304,9 @@ class TransmissionCache:
         does not :meth:`~TransmissionProfile.covers` the request, which is
         how the caller tells that the data are not sent in time.
         """
-        if scenario is not self._scenario:
-            self._bind(scenario)
-        x = start_m.tolist() if isinstance(start_m, np.ndarray) else start_m
-        key = (float(x[0]), float(x[1]), float(x[2]))
-        prof = self._profiles.get(key)
-        if prof is not None and prof.covers(need_bits, max_slots):
-            self.hits += 1
-            self._profiles.move_to_end(key)
+        key, prof, covers = self._lookup(scenario, start_m, need_bits, max_slots)
+        if covers:
+            assert prof is not None
             return prof
         self.misses += 1
         bound = self._slot_bits_bound(scenario) if give_up else None

@@ -283,6 +283,21 @@ def test_a_longer_flight_goes_on_from_the_stored_one(request: pytest.FixtureRequ
         np.testing.assert_array_equal(getattr(resumed, f), getattr(fresh, f), err_msg=f)
 
 
+def _random_start(rng: np.random.Generator, r_min: float, r_max: float) -> NDArray[np.float64]:
+    """A start point [m]: ``r_min..r_max`` from the origin, at a uniform angle, 25-100 m high."""
+    r, a = rng.uniform(r_min, r_max), rng.uniform(0.0, 2 * np.pi)
+    return np.array([r * np.cos(a), r * np.sin(a), rng.uniform(25.0, 100.0)])
+
+
+def _armed(scenario: Scenario) -> tuple[TransmissionCache, float]:
+    """A cache armed with the envelope's best SNR, and its bound on a slot's bits [bit]."""
+    cache = TransmissionCache()
+    cache.best_snr(scenario)
+    bound = cache.slot_bits_bound(scenario)
+    assert bound is not None
+    return cache, bound
+
+
 def test_cannot_deliver_agrees_with_the_flights(paper: Scenario) -> None:
     # Armed by an undelivered flight, the bound refuses only requests that
     # no flight delivers; the flights of the refused requests confirm it.
@@ -292,8 +307,7 @@ def test_cannot_deliver_agrees_with_the_flights(paper: Scenario) -> None:
     cache.profile(paper, np.array([300.0, 0.0, 25.0]), 200e6, 50)
     refused = 0
     for _ in range(60):
-        r, a = rng.uniform(20.0, 500.0), rng.uniform(0.0, 2 * np.pi)
-        x = np.array([r * np.cos(a), r * np.sin(a), rng.uniform(25.0, 100.0)])
+        x = _random_start(rng, 20.0, 500.0)
         need, slots = float(rng.uniform(1e6, 200e6)), int(rng.integers(1, 1500))
         p = transmission_profile_scalar(paper, x, need, slots)
         delivered = p.delivery_offset(need, path=0)[0] <= slots
@@ -309,14 +323,10 @@ def test_the_distance_bound_never_refuses_what_a_flight_sends(scenario: Scenario
     # bound refuses more than the envelope's alone (Al-Hourani), or the same
     # (TR 36.777: no pathloss floor).
     rng = np.random.default_rng(17)
-    cache = TransmissionCache()
-    cache.best_snr(scenario)
-    cap = cache.slot_bits_bound(scenario)
-    assert cap is not None
+    cache, _ = _armed(scenario)
     tighter = 0
     for _ in range(40):
-        r, a = rng.uniform(0.0, 600.0), rng.uniform(0.0, 2 * np.pi)
-        x = np.array([r * np.cos(a), r * np.sin(a), rng.uniform(25.0, 100.0)])
+        x = _random_start(rng, 0.0, 600.0)
         p = transmission_profile_scalar(scenario, x, 1e12, 1500)
         cum, L = p.cum_bits[:, 0], p.bits.shape[0]
         tail = float(p.tail_bits[0])
@@ -337,14 +347,10 @@ def test_a_flight_gives_up_only_when_it_cannot_deliver_in_time(paper: Scenario) 
     # of the full flight that does not cover the request; resumed, it is the
     # full flight.
     rng = np.random.default_rng(11)
-    cache = TransmissionCache()
-    cache.best_snr(paper)
-    bound = cache._slot_bits_bound(paper)
-    assert bound is not None
+    _, bound = _armed(paper)
     stopped = 0
     for _ in range(40):
-        r, a = rng.uniform(20.0, 500.0), rng.uniform(0.0, 2 * np.pi)
-        x = np.array([r * np.cos(a), r * np.sin(a), rng.uniform(25.0, 100.0)])
+        x = _random_start(rng, 20.0, 500.0)
         need, slots = float(rng.uniform(1e6, 200e6)), int(rng.integers(1, 1500))
         full = transmission_profile_scalar(paper, x, need, slots)
         short = transmission_profile_scalar(paper, x, need, slots, give_up_bits=bound)
