@@ -364,26 +364,36 @@ def fill_compiled(d: DpTables) -> DpRuns:
     tau_min = int(d.tau[d.ok].min()) if d.ok.any() else d.T + 1
     tau_max = int(d.tau[d.ok].max()) if d.ok.any() else 0
     M = d.M
-    start = np.empty((M, d.T + 1), dtype=np.int64)
-    kind = np.empty((M, d.T + 1), dtype=np.int64)
-    task = np.empty((M, d.T + 1), dtype=np.int64)
-    count = np.zeros(M, dtype=np.int64)
-    t, c, top, finite = _fill(d.T, d.pairwise, d.exact, d.g0, d.ok, d.tau, d.Ts, d.P, d.ftau,
-                              d.fTs, d.fP, d.V, d.back_task, d.back_t, d.back_c,
-                              max(1, min(tau_min, d.T)), tau_max, start, kind, task, count)
-    return DpRuns(start, kind, task, count, int(t), int(c), float(top), bool(finite))
+    # Run-major (run r of class c at [r, c]): a fill has some tens of runs per class,
+    # and the rows they fill share a few pages. Class-major rows of T + 1 runs each
+    # would start a page of their own per class and array, every one a page fault
+    # of some microseconds on first touch (most of the solves of rolling-dp).
+    # Room for RUNS_KEPT runs per class first (a fill has tens to hundreds), all T + 1
+    # when a class needs more (the fill stops and starts again). See RUNS_KEPT.
+    rows = min(d.T + 1, RUNS_KEPT)
+    while True:
+        start = np.empty((rows, M), dtype=np.int64)
+        kind = np.empty((rows, M), dtype=np.int64)
+        task = np.empty((rows, M), dtype=np.int64)
+        count = np.zeros(M, dtype=np.int64)
+        t, c, top, finite = _fill(d.T, d.pairwise, d.exact, d.g0, d.ok, d.tau, d.Ts, d.P,
+                                  d.ftau, d.fTs, d.fP, d.V, d.back_task, d.back_t, d.back_c,
+                                  max(1, min(tau_min, d.T)), tau_max, start, kind, task, count)
+        if t >= 0:
+            return DpRuns(start, kind, task, count, int(t), int(c), float(top), bool(finite))
+        rows = d.T + 1  # a class had more runs than rows: never more than its instants
 
 
 @dataclass(frozen=True)
 class DpRuns:
     """The compiled fill's choices, as runs of instants per class, and its best cell.
 
-    Run ``r`` of class ``c`` covers the instants ``start[c, r]`` up to the
-    next run's start (or ``T``); ``kind[c, r]`` is ``-3`` (idle: each cell
+    Run ``r`` of class ``c`` covers the instants ``start[r, c]`` up to the
+    next run's start (or ``T``); ``kind[r, c]`` is ``-3`` (idle: each cell
     from the previous instant), ``-2`` (unreachable), ``-1`` (the first
-    cycle, of task ``task[c, r]``) or the origin class ``m >= 0`` of cycles
-    of task ``task[c, r]`` (each from instant ``t - tau[m, task]``).
-    ``count[c]`` runs per class. The best cell is ``np.argmax(V)``'s
+    cycle, of task ``task[r, c]``) or the origin class ``m >= 0`` of cycles
+    of task ``task[r, c]`` (each from instant ``t - tau[m, task]``).
+    ``count[c]`` runs per class (rows beyond are unset). The best cell is ``np.argmax(V)``'s
     (the first largest in ``(t, c)`` order, the first nan if any), of value
     ``top``; ``finite``: whether any cell is finite.
     """
@@ -397,6 +407,13 @@ class DpRuns:
     top: float
     finite: bool
 
+
+#: Runs per class the compiled fill has room for at first (:func:`fill_compiled`). The
+#: paper scenario's fills have up to about a hundred (dp at T = 30000) and rolling-dp's
+#: some tens, N = 20 at T = 10^5 some hundreds; a fill with more starts again with room
+#: for every instant. The runs are stored run-major, so that the rows a fill writes
+#: share a few pages (a page touched for the first time costs some microseconds).
+RUNS_KEPT = 1024
 
 #: The kinds of a cell's task states in :func:`_fill`'s runs (an origin class is >= 0).
 _IDLE, _NONE, _FIRST = -3, -2, -1
@@ -413,7 +430,8 @@ def _fill(T: int, pairwise: bool, exact: bool, g0: np.ndarray, ok: np.ndarray, t
     The runs of every class go to ``run_start``, ``run_kind``,
     ``run_task`` and ``runs_of`` (:class:`DpRuns`); the tables are filled
     when they have rows. Returns the best cell ``(t, c)``, its value and
-    whether any cell is finite (:class:`DpRuns`).
+    whether any cell is finite (:class:`DpRuns`); ``t = -1`` when a class
+    has more runs than ``run_start`` has rows (the fill stops there).
 
     ``S[c, n, t % ring]`` holds the task-``n`` state of cell ``(t, c)`` and
     ``VT[c, t % ring]`` its value. Per block and class, three passes:
@@ -425,12 +443,19 @@ def _fill(T: int, pairwise: bool, exact: bool, g0: np.ndarray, ok: np.ndarray, t
        element by element with the recursion's arithmetic (``float(u)``
        and the weights ``T - t + 1`` read from tables) and kept when
        strictly better, branch-free between two buffers so that the
-       compiler vectorizes it;
+       compiler vectorizes it; a pair whose candidates are all below the
+       class's value before the block is skipped (*never better than
+       waiting*, below);
     2. per instant, in order, the recursion's branches: that cycle, the
        first cycle if strictly better, the idle branch if strictly better;
        the cell's value and choice, and its task states' source as runs of
        instants (idle, unreachable, the first cycle, cycles from one
-       origin class of one task);
+       origin class of one task). The instants after a step that take its
+       branch again, up to the next instant where a first cycle ends, are
+       crossed in a loop of one comparison each: waiting while the value
+       kept is strictly larger than the best cycle, the same best cycle
+       while it is finite and not below the instant before, unreachable
+       while no value is finite;
     3. the task states, run by run and task by task: a constant over an
        idle run (the state before it), ``g0`` where unreachable, the
        source cells' states over a run of cycles (contiguous in the ring,
@@ -439,6 +464,25 @@ def _fill(T: int, pairwise: bool, exact: bool, g0: np.ndarray, ok: np.ndarray, t
     An unreachable cell's states are never read into a reachable cell
     (its value is ``-inf``: no cycle from it and no idle slot after it is
     ever strictly better), so they are ``g0``.
+
+    Never better than waiting: a cell's value is at least the previous
+    instant's of its class (the idle branch is taken when strictly better;
+    no value is ever ``nan``: a ``nan`` candidate is never kept), so every
+    instant of a block after the first one waits for at least ``L =
+    V[b0 - 1, c]``. A pair's candidates in the block are at most ``U =
+    V[u_hi, m] + P ((u_hi + Ts) - floor_n) W[t_lo]`` -- its latest source
+    instant ``u_hi`` (values grow with the instant), its earliest instant
+    ``t_lo`` (the weights fall), ``floor_n`` below every state of task ``n``
+    -- and rounding keeps that order (a rounded sum or product of
+    non-negative operands grows with each of them; a negative age makes
+    the product at most 0). With ``U < L`` none is ever kept: where the
+    idle branch wins the cell waits whatever the best cycle was (and a
+    first cycle that beats a lower best cycle is beaten by the idle one
+    too); elsewhere the best cycle is at least ``L`` and the pair's
+    candidates, below it, were never the first largest. A task's state is
+    a convex combination of ``g0[n]`` and generation instants (``u + Ts
+    >= 1 + Ts``, ``fTs``) up to rounding far below a slot, so ``floor_n`` is
+    their minimum less one slot.
     """
     M, N = tau.shape
     ring = tau_max + block + 1
@@ -452,6 +496,12 @@ def _fill(T: int, pairwise: bool, exact: bool, g0: np.ndarray, ok: np.ndarray, t
         W[t] = float(T - t + 1)
         UF[t] = float(t)
     K = M if pairwise else N  # candidates of a class: one per origin class, or per task
+    floor = np.empty(N)  # below every state of each task (docstring: never better than waiting)
+    for n in range(N):
+        x = min(g0[n], fTs[n])
+        for m in range(M):
+            x = min(x, 1.0 + Ts[m, n])
+        floor[n] = x - 1.0
     bv = np.empty((2, block))
     ba = np.empty((2, block), dtype=np.int64)
     run_j = np.empty(block + 1, dtype=np.int64)  # first instant (in the block) of each run
@@ -470,14 +520,24 @@ def _fill(T: int, pairwise: bool, exact: bool, g0: np.ndarray, ok: np.ndarray, t
             for j in range(nb):
                 bv[0, j] = -math.inf
                 ba[0, j] = 0
+            # What the idle branch keeps at least over the block (none in the first).
+            wait = VT[c, h0 - 1] if b0 > 1 else -math.inf
             for k in range(K):
                 m, n = (k, c) if pairwise else (0, k)
                 if not ok[m, n]:
                     continue
-                ib, ia, ob, oa = bv[bi], ba[bi], bv[1 - bi], ba[1 - bi]
                 tmn, p, ts = tau[m, n], P[m, n], Ts[m, n]
                 # Instants with u = t - tau >= 1, in stretches that do not wrap the ring.
                 j = min(max(0, 1 + tmn - b0), nb)
+                if j == nb:
+                    continue  # none in the block: the best so far stays
+                u_hi = b0 + nb - 1 - tmn
+                high = VT[m, u_hi % ring]  # the largest value of the pair's sources
+                if high == -math.inf:
+                    continue  # unreachable sources: every candidate is -inf, never kept
+                if p >= 0.0 and high + p * ((UF[u_hi] + ts) - floor[n]) * W[b0 + j] < wait:
+                    continue  # never better than waiting (docstring)
+                ib, ia, ob, oa = bv[bi], ba[bi], bv[1 - bi], ba[1 - bi]
                 for i in range(j):
                     ob[i] = ib[i]
                     oa[i] = ia[i]
@@ -505,7 +565,8 @@ def _fill(T: int, pairwise: bool, exact: bool, g0: np.ndarray, ok: np.ndarray, t
             # The value of the instant before (-inf before t = 1: no idle slot at t = 1).
             prev = VT[c, h0 - 1] if b0 > 1 else -math.inf
             runs, kind_now, task_now = 0, _IDLE - 1, -1
-            for j in range(nb):
+            j = 0
+            while j < nb:
                 val = best[j]
                 kind, task = (arg[j], c) if pairwise else (0, arg[j])
                 if first:
@@ -531,12 +592,36 @@ def _fill(T: int, pairwise: bool, exact: bool, g0: np.ndarray, ok: np.ndarray, t
                     runs += 1
                     kind_now, task_now = kind, task
                 prev = val
+                j += 1
+                # The instants after it that take its branch again, up to the next
+                # instant where a first cycle ends: in one loop each, what the steps
+                # above would do.
+                end = nb
+                if first:
+                    for n in range(lo, hi):
+                        if j <= ftau[n] - b0 < end:
+                            end = ftau[n] - b0
+                if kind == _IDLE:  # waiting while no cycle is better than the value kept
+                    while j < end and prev > best[j]:
+                        j += 1
+                elif kind >= 0:  # the same best cycle, never below the instant before
+                    a = arg[j - 1]
+                    while j < end and arg[j] == a and not prev > best[j] \
+                            and math.isfinite(best[j]):
+                        prev = best[j]
+                        j += 1
+                elif kind == _NONE:  # unreachable (before the first cycles end)
+                    while j < end and not prev > best[j] and not math.isfinite(best[j]):
+                        prev = best[j]
+                        j += 1
             run_j[runs] = nb
             r0 = runs_of[c]
+            if r0 + runs > run_start.shape[0]:
+                return -1, c, -math.inf, False  # no room for the runs: given more, again
             for r in range(runs):
-                run_start[c, r0 + r] = b0 + run_j[r]
-                run_kind[c, r0 + r] = run_k[r]
-                run_task[c, r0 + r] = run_n[r]
+                run_start[r0 + r, c] = b0 + run_j[r]
+                run_kind[r0 + r, c] = run_k[r]
+                run_task[r0 + r, c] = run_n[r]
             runs_of[c] = r0 + runs
             # 3. The cells' values, choices and task states, run by run.
             for r in range(runs):
@@ -703,20 +788,22 @@ def _walk(start: np.ndarray, kind: np.ndarray, task: np.ndarray, count: np.ndarr
     it); an unreachable cell ends the walk (only the best cell of a
     ``nan`` value can be one).
     """
-    seq = np.empty(t + 1, dtype=np.int64)
-    deliveries = np.empty(t + 1, dtype=np.int64)
+    # A cycle lasts at least min(tau) >= 1 slots: at most t // min(tau) + 1 of them.
+    most = t // max(1, tau.min()) + 1
+    seq = np.empty(most, dtype=np.int64)
+    deliveries = np.empty(most, dtype=np.int64)
     k = 0
     while t > 0:
         lo, hi = 0, count[c]  # the last run starting at or before t
         while hi - lo > 1:
             mid = (lo + hi) // 2
-            if start[c, mid] <= t:
+            if start[mid, c] <= t:
                 lo = mid
             else:
                 hi = mid
-        kd, n = kind[c, lo], task[c, lo]
+        kd, n = kind[lo, c], task[lo, c]
         if kd == _IDLE:
-            t = start[c, lo] - 1
+            t = start[lo, c] - 1
             continue
         if kd == _NONE:
             break

@@ -52,3 +52,36 @@ def test_compiled_fill_equals_the_slotwise_recursion(kind, reward, N, T, seed) -
     np.testing.assert_array_equal(fast.back_c[reached], slow.back_c[reached])
     # The compiled fill's runs lead back to the same schedule and value as the tables.
     assert dp._backtrack_runs(fast, runs) == dp._backtrack(slow)
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.sampled_from(["pairwise", "reference"]), st.integers(1, 5), st.integers(50, 2000),
+       st.integers(0, 2**32 - 1))
+def test_a_fill_with_more_runs_than_room_starts_again_with_the_same_result(kind, N, T, seed
+                                                                            ) -> None:
+    # Room for one run per class: every fill with a second run in some class stops
+    # and starts again with room for every instant; cells, runs and schedule as usual.
+    rng = np.random.default_rng(seed)
+    sc = load_scenario("paper", {"tasks": [{"position_m": [50.0 + 10 * k, 40.0]}
+                                           for k in range(N)],
+                                 "timing.horizon_slots": T})
+    model = random_model(rng, kind, N, T)
+    roomy = dp.DpTables.of(sc, model, "exact")
+    tight = dp.DpTables.of(sc, model, "exact")
+    wide = dp.fill_compiled(roomy)
+    kept = dp.RUNS_KEPT
+    try:
+        dp.RUNS_KEPT = 1
+        narrow = dp.fill_compiled(tight)
+    finally:
+        dp.RUNS_KEPT = kept
+    if wide.count.max() > 1:
+        assert narrow.start.shape[0] == T + 1  # it started again with room for every instant
+    np.testing.assert_array_equal(tight.V, roomy.V)
+    np.testing.assert_array_equal(tight.back_task, roomy.back_task)
+    np.testing.assert_array_equal(narrow.count, wide.count)
+    for a, b in ((narrow.start, wide.start), (narrow.kind, wide.kind),
+                 (narrow.task, wide.task)):
+        for c, k in enumerate(wide.count):
+            np.testing.assert_array_equal(a[:k, c], b[:k, c])
+    assert dp._backtrack_runs(tight, narrow) == dp._backtrack_runs(roomy, wide)
