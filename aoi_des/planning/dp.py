@@ -54,6 +54,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -100,6 +101,47 @@ class DpModel:
     first_generation_offset: np.ndarray
     first_probability: np.ndarray
     reference_m: np.ndarray
+
+    @cached_property
+    def in_slots(self) -> _ModelSlots:
+        """The model as :class:`DpTables` reads it, but the horizon (computed once per model:
+        rolling-dp fills from one model at every epoch)."""
+        return _ModelSlots.of(self)
+
+
+@dataclass(frozen=True)
+class _ModelSlots:
+    """A :class:`DpModel`'s arrays in the form :class:`DpTables` holds them.
+
+    ``duration`` is ``tau`` where a cycle delivers and 0 elsewhere (a
+    table puts ``T + 1`` there); ``tau_min`` and ``tau_max`` are over the
+    cycles that deliver (``None`` without any). ``empty``: rows-free tables
+    of the cells (shared: they have no element to write).
+    """
+
+    ok: np.ndarray
+    duration: np.ndarray
+    Ts: np.ndarray
+    ftau: np.ndarray
+    fTs: np.ndarray
+    tau_min: int | None
+    tau_max: int | None
+    empty: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+    @classmethod
+    def of(cls, model: DpModel) -> _ModelSlots:
+        ok = np.isfinite(model.duration)
+        f_ok = np.isfinite(model.first_duration)
+        M = model.duration.shape[0]
+        tau = np.where(ok, model.duration, 0.0).astype(np.int64)
+        return cls(ok=ok, duration=tau, Ts=np.where(ok, model.generation_offset, 0.0),
+                   ftau=np.where(f_ok, model.first_duration, -1).astype(np.int64),
+                   fTs=np.where(f_ok, model.first_generation_offset, 0.0),
+                   tau_min=int(tau[ok].min()) if ok.any() else None,
+                   tau_max=int(tau[ok].max()) if ok.any() else None,
+                   empty=(np.full((M, 0), -np.inf).T, np.full((M, 0), -2, dtype=np.int64).T,
+                          np.zeros((M, 0), dtype=np.int64).T,
+                          np.zeros((M, 0), dtype=np.int64).T))
 
 
 def _cycle_figures(scenario: Scenario, n: int, pos: np.ndarray, cycle_method: str | None,
@@ -218,7 +260,9 @@ class DpTables:
     compiled fill writes them). Without ``tables`` they have no rows: the
     compiled fill keeps only its runs (:func:`fill_compiled`), all a
     backtrack needs. The task states along the best paths (``E[G_n]`` or
-    the last ``g_n``) [slot] live in the fills.
+    the last ``g_n``) [slot] live in the fills. ``tau_min`` and
+    ``tau_max``: the shortest and longest cycle that delivers (``T + 1``
+    and 0 without any).
     """
 
     T: int
@@ -238,6 +282,8 @@ class DpTables:
     back_task: np.ndarray
     back_t: np.ndarray
     back_c: np.ndarray
+    tau_min: int
+    tau_max: int
 
     @classmethod
     def of(cls, scenario: Scenario, model: DpModel, reward: str, horizon: int | None = None,
@@ -247,22 +293,21 @@ class DpTables:
         M = model.duration.shape[0]
         g0 = np.full(N, -float(scenario.timing.initial_age_slots)) if initial_state is None \
             else np.asarray(initial_state, dtype=float)
-        ok = np.isfinite(model.duration)
-        f_ok = np.isfinite(model.first_duration)
-        rows = T + 1 if tables else 0
+        m = model.in_slots
+        if tables:
+            V = np.full((M, T + 1), -np.inf).T
+            back_task = np.full((M, T + 1), -2, dtype=np.int64).T
+            back_t = np.zeros((M, T + 1), dtype=np.int64).T
+            back_c = np.zeros((M, T + 1), dtype=np.int64).T
+        else:
+            V, back_task, back_t, back_c = m.empty
         return cls(
             T=T, N=N, M=M, pairwise=model.kind == "pairwise", exact=reward == "exact", g0=g0,
-            ok=ok,
-            tau=np.where(ok, model.duration, T + 1).astype(np.int64),
-            Ts=np.where(ok, model.generation_offset, 0.0),
-            P=model.probability,
-            ftau=np.where(f_ok, model.first_duration, -1).astype(np.int64),
-            fTs=np.where(f_ok, model.first_generation_offset, 0.0),
-            fP=model.first_probability,
-            V=np.full((M, rows), -np.inf).T,
-            back_task=np.full((M, rows), -2, dtype=np.int64).T,
-            back_t=np.zeros((M, rows), dtype=np.int64).T,
-            back_c=np.zeros((M, rows), dtype=np.int64).T,
+            ok=m.ok, tau=np.where(m.ok, m.duration, T + 1), Ts=m.Ts, P=model.probability,
+            ftau=m.ftau, fTs=m.fTs, fP=model.first_probability,
+            V=V, back_task=back_task, back_t=back_t, back_c=back_c,
+            tau_min=m.tau_min if m.tau_min is not None else T + 1,
+            tau_max=m.tau_max if m.tau_max is not None else 0,
         )
 
     def updated_state(self, g_prev: np.ndarray, p: np.ndarray, g: np.ndarray) -> np.ndarray:
@@ -361,9 +406,7 @@ def fill_compiled(d: DpTables) -> DpRuns:
         cell: what :func:`_backtrack_runs` reads (the tables, when ``d``
         has them, are filled too).
     """
-    tau_min = int(d.tau[d.ok].min()) if d.ok.any() else d.T + 1
-    tau_max = int(d.tau[d.ok].max()) if d.ok.any() else 0
-    M = d.M
+    tau_min, tau_max, M = d.tau_min, d.tau_max, d.M
     # Run-major (run r of class c at [r, c]): a fill has some tens of runs per class,
     # and the rows they fill share a few pages. Class-major rows of T + 1 runs each
     # would start a page of their own per class and array, every one a page fault
@@ -628,13 +671,14 @@ def _fill(T: int, pairwise: bool, exact: bool, g0: np.ndarray, ok: np.ndarray, t
                 j0, j1, kind, task, val = run_j[r], run_j[r + 1], run_k[r], run_n[r], run_val[r]
                 # np.argmax(V): the first largest cell in (t, c) order (the first nan, if any).
                 if kind >= 0:  # finite values: the run's largest, at its first instant
-                    x = -math.inf
-                    for j in range(j0, j1):
-                        x = max(x, best[j])
+                    # A run of cycles never falls (an instant below the one before
+                    # waits), so its largest value is its last, first where the
+                    # values equal to it start.
+                    x = best[j1 - 1]
                     if x >= top:
-                        j = j0
-                        while best[j] != x:
-                            j += 1
+                        j = j1 - 1
+                        while j > j0 and best[j - 1] == x:
+                            j -= 1
                         if x > top or b0 + j < top_t or (b0 + j == top_t and c < top_c):
                             top, top_t, top_c = x, b0 + j, c
                     finite = True
