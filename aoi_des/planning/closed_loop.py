@@ -52,8 +52,8 @@ cannot deliver by T is skipped, and the policy stops when none can.
     per-task states ``E[G_n]``); its first cycle is executed. Solutions are
     memoized per process by ``(now, last task, E[G])``, so replications that
     share their history up to an epoch share its DP (on the paper scenario
-    about 0.3 ms per solve of the 6-7 thousand slots that typically remain,
-    1.3 ms from the start: the cells of every remaining slot, the largest
+    about 0.17 ms per solve of the 6-7 thousand slots that typically remain,
+    1.1 ms from the start: the cells of every remaining slot, the largest
     cost of the policy's replications).
 
 Whittle index (derivation)
