@@ -524,8 +524,9 @@ def _fill(T: int, pairwise: bool, exact: bool, g0: np.ndarray, ok: np.ndarray, t
     too); elsewhere the best cycle is at least ``L`` and the pair's
     candidates, below it, were never the first largest. A task's state is
     a convex combination of ``g0[n]`` and generation instants (``u + Ts
-    >= 1 + Ts``, ``fTs``) up to rounding far below a slot, so ``floor_n`` is
-    their minimum less one slot.
+    >= 1 + Ts``, ``fTs``) up to rounding, a few ulps per update, so
+    ``floor_n`` is their minimum less one slot and a bound on the rounding
+    of ``T + 1`` updates.
     """
     M, N = tau.shape
     ring = tau_max + block + 1
@@ -544,7 +545,9 @@ def _fill(T: int, pairwise: bool, exact: bool, g0: np.ndarray, ok: np.ndarray, t
         x = min(g0[n], fTs[n])
         for m in range(M):
             x = min(x, 1.0 + Ts[m, n])
-        floor[n] = x - 1.0
+        # Less one slot and the rounding of at most T + 1 updates (each a few ulps of
+        # operands below |g0| + T + tau_max): far below a slot but for absurd ages.
+        floor[n] = x - 1.0 - 1e-15 * (abs(g0[n]) + 2.0 * (T + tau_max)) * (T + 1)
     bv = np.empty((2, block))
     ba = np.empty((2, block), dtype=np.int64)
     run_j = np.empty(block + 1, dtype=np.int64)  # first instant (in the block) of each run
