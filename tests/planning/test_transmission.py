@@ -289,6 +289,12 @@ def _random_start(rng: np.random.Generator, r_min: float, r_max: float) -> NDArr
     return np.array([r * np.cos(a), r * np.sin(a), rng.uniform(25.0, 100.0)])
 
 
+def _random_request(rng: np.random.Generator) -> tuple[NDArray[np.float64], float, int]:
+    """A start point 20-500 m out (:func:`_random_start`), bits to send and a slot budget."""
+    x = _random_start(rng, 20.0, 500.0)
+    return x, float(rng.uniform(1e6, 200e6)), int(rng.integers(1, 1500))
+
+
 def _armed(scenario: Scenario) -> tuple[TransmissionCache, float]:
     """A cache armed with the envelope's best SNR, and its bound on a slot's bits [bit]."""
     cache = TransmissionCache()
@@ -307,8 +313,7 @@ def test_cannot_deliver_agrees_with_the_flights(paper: Scenario) -> None:
     cache.profile(paper, np.array([300.0, 0.0, 25.0]), 200e6, 50)
     refused = 0
     for _ in range(60):
-        x = _random_start(rng, 20.0, 500.0)
-        need, slots = float(rng.uniform(1e6, 200e6)), int(rng.integers(1, 1500))
+        x, need, slots = _random_request(rng)
         p = transmission_profile_scalar(paper, x, need, slots)
         delivered = p.delivery_offset(need, path=0)[0] <= slots
         if cache.cannot_deliver(paper, need, slots):
@@ -350,8 +355,7 @@ def test_a_flight_gives_up_only_when_it_cannot_deliver_in_time(paper: Scenario) 
     _, bound = _armed(paper)
     stopped = 0
     for _ in range(40):
-        x = _random_start(rng, 20.0, 500.0)
-        need, slots = float(rng.uniform(1e6, 200e6)), int(rng.integers(1, 1500))
+        x, need, slots = _random_request(rng)
         full = transmission_profile_scalar(paper, x, need, slots)
         short = transmission_profile_scalar(paper, x, need, slots, give_up_bits=bound)
         delivered = full.delivery_offset(need, path=0)[0] <= slots
